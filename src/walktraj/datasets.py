@@ -1,0 +1,219 @@
+"""The walks of the book: the manifest, fetching with checksums, and an offline mirror.
+
+The manifest is ``data/walks.toml`` (committed) plus ``data/local.toml`` (walks a user added with
+``walktraj add``; not committed). Each file of a walk has a public URL and a sha256. Files are
+fetched with :mod:`pooch` into a cache (``WALKTRAJ_CACHE``, default the OS cache folder), laid out
+like the mirror. When ``WALKTRAJ_DATA_MIRROR`` names a folder laid out like ``../shared/data``, files
+are read from there instead (their sha256 is still checked) and nothing is downloaded.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import tomllib
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+MIRROR_ENV = "WALKTRAJ_DATA_MIRROR"
+CACHE_ENV = "WALKTRAJ_CACHE"
+MANIFEST_ENV = "WALKTRAJ_MANIFEST_DIR"
+ROLES = ("log", "gyro_calibration", "compass_calibration")
+
+
+class DataError(RuntimeError):
+    """A walk's file cannot be had: says which file and how to provide it."""
+
+
+@dataclass(frozen=True)
+class WalkFile:
+    """One file of a walk.
+
+    Attributes
+    ----------
+    role : str
+        "log", "gyro_calibration" or "compass_calibration".
+    path : str
+        Path relative to the mirror / cache root (for local walks: an absolute path).
+    url : str
+        Public URL ("" for local walks).
+    sha256 : str
+        Expected checksum ("" for local walks, which are not verified).
+    """
+
+    role: str
+    path: str
+    url: str = ""
+    sha256: str = ""
+
+
+@dataclass(frozen=True)
+class WalkEntry:
+    """One walk of the manifest (see ``data/walks.toml`` for the fields)."""
+
+    id: str
+    title: str
+    files: tuple[WalkFile, ...]
+    place: str = ""
+    recorded: str = ""
+    device: str = ""
+    app: str = ""
+    licence: str = ""
+    attribution: str = ""
+    truth: dict[str, Any] = field(default_factory=dict)
+    local: bool = False
+
+    def files_for(self, role: str) -> tuple[WalkFile, ...]:
+        return tuple(f for f in self.files if f.role == role)
+
+    def has(self, role: str) -> bool:
+        return bool(self.files_for(role))
+
+
+def data_dir() -> Path:
+    """The project's ``data/`` folder (``WALKTRAJ_MANIFEST_DIR``, else found from here or the cwd)."""
+    env = os.environ.get(MANIFEST_ENV)
+    if env:
+        return Path(env)
+    here = Path(__file__).resolve()
+    for base in [Path.cwd(), *Path.cwd().parents, *here.parents]:
+        cand = base / "data" / "walks.toml"
+        if cand.is_file():
+            return cand.parent
+    raise DataError("cannot find data/walks.toml: run from the project folder or set "
+                    f"{MANIFEST_ENV} to the folder holding walks.toml")
+
+
+def _parse(path: Path, local: bool) -> list[WalkEntry]:
+    with open(path, "rb") as f:
+        doc = tomllib.load(f)
+    out = []
+    for w in doc.get("walk", []):
+        files = tuple(WalkFile(role=x["role"], path=x["path"], url=x.get("url", ""), sha256=x.get("sha256", ""))
+                      for x in w.get("files", []))
+        kw = {k: w[k] for k in ("place", "recorded", "device", "app", "licence", "attribution") if k in w}
+        out.append(WalkEntry(id=w["id"], title=w.get("title", w["id"]), files=files,
+                             truth=dict(w.get("truth", {})), local=local, **kw))
+    return out
+
+
+@lru_cache(maxsize=4)
+def _manifest(directory: str, mtimes: tuple) -> tuple[WalkEntry, ...]:
+    d = Path(directory)
+    entries = _parse(d / "walks.toml", local=False)
+    if (d / "local.toml").is_file():
+        entries += _parse(d / "local.toml", local=True)
+    return tuple(entries)
+
+
+def walks() -> list[WalkEntry]:
+    """All walks: the committed manifest, then the user's local ones."""
+    d = data_dir()
+    mt = tuple(p.stat().st_mtime for p in (d / "walks.toml", d / "local.toml") if p.is_file())
+    return list(_manifest(str(d), mt))
+
+
+def walk_ids() -> list[str]:
+    return [w.id for w in walks()]
+
+
+def entry(walk_id: str) -> WalkEntry:
+    """The manifest entry of ``walk_id``."""
+    for w in walks():
+        if w.id == walk_id:
+            return w
+    raise DataError(f"no walk {walk_id!r} in the manifest; known: {', '.join(walk_ids())}")
+
+
+def cache_dir() -> Path:
+    env = os.environ.get(CACHE_ENV)
+    if env:
+        return Path(env)
+    import pooch
+
+    return Path(pooch.os_cache("walktraj"))
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+@lru_cache(maxsize=256)
+def _verified(path: str, mtime: float, size: int, sha256: str) -> bool:
+    return _sha256(Path(path)) == sha256
+
+
+def fetch_file(wf: WalkFile) -> Path:
+    """Local path of one walk file: from the mirror, the cache, or downloaded (sha256 checked)."""
+    if not wf.url and not wf.sha256:  # a user's local walk
+        p = Path(wf.path)
+        if not p.exists():
+            raise DataError(f"local walk file {p} does not exist")
+        return p
+    mirror = os.environ.get(MIRROR_ENV)
+    if mirror:
+        p = Path(mirror) / wf.path
+        if not p.is_file():
+            raise DataError(f"{wf.path} is missing from the offline mirror {mirror} ({MIRROR_ENV}); "
+                            f"copy it there from {wf.url}")
+        st = p.stat()
+        if not _verified(str(p.resolve()), st.st_mtime, st.st_size, wf.sha256):
+            raise DataError(f"{p} does not match its sha256 {wf.sha256} in data/walks.toml")
+        return p
+    import pooch
+
+    target = cache_dir() / wf.path
+    try:
+        return Path(pooch.retrieve(wf.url, known_hash=f"sha256:{wf.sha256}", fname=target.name,
+                                   path=target.parent, progressbar=False))
+    except Exception as e:  # network down, 404, checksum mismatch
+        raise DataError(
+            f"cannot fetch {wf.path} from {wf.url} ({type(e).__name__}: {e}). Without network, set "
+            f"{MIRROR_ENV} to a folder laid out like shared/data holding {wf.path}, or put the file at {target}"
+        ) from None
+
+
+def fetch(walk_id: str) -> dict[str, Path | None]:
+    """Fetch every file of a walk; returns the local path of each role (None when absent).
+
+    A role made of several files (a folder of per-sensor CSVs) maps to their folder.
+    """
+    e = entry(walk_id)
+    out: dict[str, Path | None] = {}
+    for role in ROLES:
+        paths = [fetch_file(f) for f in e.files_for(role)]
+        if not paths:
+            out[role] = None
+        elif len(paths) == 1:
+            out[role] = paths[0]
+        else:
+            parents = {p.parent for p in paths}
+            if len(parents) != 1:
+                raise DataError(f"walk {walk_id!r}: the {role} files are not in one folder")
+            out[role] = parents.pop()
+    return out
+
+
+def path(walk_id: str, role: str = "log") -> Path | None:
+    """Local path of one role of a walk ("log", "gyro_calibration", "compass_calibration")."""
+    if role not in ROLES:
+        raise ValueError(f"role must be one of {ROLES}")
+    return fetch(walk_id)[role]
+
+
+def load(walk_id: str, role: str = "log"):
+    """Load one role of a walk with :func:`walktraj.load` (None when the walk has no such file)."""
+    from .ingest import load as load_log
+
+    p = path(walk_id, role)
+    return None if p is None else load_log(p)
+
+
+def fetch_all() -> dict[str, dict[str, Path | None]]:
+    """Fetch every walk of the manifest."""
+    return {w.id: fetch(w.id) for w in walks()}

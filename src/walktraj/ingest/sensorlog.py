@@ -1,0 +1,194 @@
+"""SensorLog (iOS app by Bernd Thomas) CSV, both header styles.
+
+* 2015 style: plain names, ``accelerometerAccelerationX`` (the thesis' logs).
+* v5 style: units in the header, ``accelerometerAccelerationX(G)``, ``loggingTime(txt)`` with a
+  UTC offset, plus ``magnetometer*``, ``motion*`` and ``pedometer*`` columns.
+
+SensorLog writes one row per accelerometer sample and repeats the latest GPS fix and heading on
+every row; these are collapsed back to one entry per real update by their own timestamps.
+-9999 marks an invalid value.
+
+Clocks: the IMU timestamps count seconds since the phone booted (``..._sinceReboot``) and
+the GPS and heading timestamps are UNIX seconds (``..._since1970``). The row's
+``loggingTime`` is wall-clock time, so the offset between the two clocks is the median over all
+rows of ``loggingTime - accelerometerTimestamp_sinceReboot``. The 2015 style writes local time
+with no zone: the zone is recovered as the whole quarter-hour that best matches the heading's
+UNIX timestamps (which update several times a second).
+"""
+from __future__ import annotations
+
+import re
+from datetime import datetime, timezone
+
+import numpy as np
+import pandas as pd
+
+from ..walk import (G0, GPS, Accelerometer, Attitude, Gyroscope, Magnetometer, Metadata,
+                    PhoneHeading, Pedometer, Repair, Walk)
+from ._common import (LogFormatError, clean_times, collapse_repeats, drop_truncated_last_row,
+                      numeric, require_columns)
+
+INVALID = -9999.0
+REQUIRED = ["loggingTime", "accelerometerTimestamp_sinceReboot", "accelerometerAccelerationX",
+            "accelerometerAccelerationY", "accelerometerAccelerationZ"]
+_UNIT = re.compile(r"\(.*\)$")
+
+
+def is_sensorlog_header(header: str) -> bool:
+    """True when a CSV header line looks like SensorLog's."""
+    return "accelerometerAccelerationX" in header and "loggingTime" in header
+
+
+def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
+    """Read a SensorLog CSV (either header style).
+
+    Parameters
+    ----------
+    path : path-like
+        Used in messages and as ``Walk.source``.
+    fileobj : file-like, optional
+        Read from here instead of ``path`` (a member of a zip).
+    """
+    src = fileobj if fileobj is not None else path
+    label = f"{path}!{name}" if name else str(path)
+    try:
+        df = pd.read_csv(src, low_memory=False)
+    except pd.errors.EmptyDataError:
+        raise LogFormatError(label, "file is empty (expected a SensorLog CSV header)") from None
+    except pd.errors.ParserError as e:
+        raise LogFormatError(label, f"not a well-formed CSV: {e}") from None
+    v5 = any(_UNIT.search(c) for c in df.columns)
+    df.columns = [_UNIT.sub("", c) for c in df.columns]
+    require_columns(label, df, REQUIRED, "SensorLog")
+    repairs: list[Repair] = []
+    if df.empty:
+        raise LogFormatError(label, "no data rows after the header")
+    df = drop_truncated_last_row(label, df, REQUIRED, repairs)
+
+    def col(c):
+        v = numeric(label, df, c)
+        v[v == INVALID] = np.nan
+        return v
+
+    def has(c):
+        return c in df.columns and df[c].notna().any()
+
+    # --- one clock for all streams ---------------------------------------------------------
+    t_acc_raw = col("accelerometerTimestamp_sinceReboot")
+    logging_unix, tz_note = _logging_time_unix(label, df, col)
+    offset = float(np.nanmedian(logging_unix - t_acc_raw))  # UNIX = sinceReboot + offset
+    spread = float(np.nanpercentile(logging_unix - t_acc_raw, 75) - np.nanpercentile(logging_unix - t_acc_raw, 25))
+    keep = clean_times(t_acc_raw, "accel", repairs, label)
+    t0_reboot = float(t_acc_raw[keep[0]])
+    t0_unix = t0_reboot + offset
+
+    def from_reboot(t):
+        return t - t0_reboot
+
+    def from_unix(t):
+        return t - t0_unix
+
+    acc_g = np.column_stack([col(f"accelerometerAcceleration{a}") for a in "XYZ"])
+    accel = Accelerometer(from_reboot(t_acc_raw[keep]), -G0 * acc_g[keep],
+                          source="accelerometerAccelerationX/Y/Z (g, iOS sign) -> m/s^2 specific force")
+    walk_kw = {}
+
+    if has("gyroTimestamp_sinceReboot"):
+        t = col("gyroTimestamp_sinceReboot")
+        k = clean_times(t, "gyro", repairs)
+        w = np.column_stack([col(f"gyroRotation{a}") for a in "XYZ"])
+        walk_kw["gyro"] = Gyroscope(from_reboot(t[k]), w[k], source="gyroRotationX/Y/Z")
+
+    if has("magnetometerTimestamp_sinceReboot"):
+        t = col("magnetometerTimestamp_sinceReboot")
+        k = clean_times(t, "mag", repairs)
+        m = np.column_stack([col(f"magnetometer{a}") for a in "XYZ"])
+        walk_kw["mag"] = Magnetometer(from_reboot(t[k]), m[k], calibrated=False,
+                                      source="magnetometerX/Y/Z (raw CMMagnetometer)")
+
+    if has("locationHeadingTimestamp_since1970"):
+        t = col("locationHeadingTimestamp_since1970")
+        k = collapse_repeats(t)
+        th = from_unix(t[k])
+        walk_kw["heading"] = PhoneHeading(
+            th, col("locationTrueHeading")[k], col("locationMagneticHeading")[k],
+            col("locationHeadingAccuracy")[k] if "locationHeadingAccuracy" in df else np.full(len(k), np.nan))
+        if "mag" not in walk_kw and has("locationHeadingX"):
+            # The 2015 logs have no raw magnetometer columns: CLHeading's x/y/z (µT) is the field.
+            m = np.column_stack([col(f"locationHeading{a}") for a in "XYZ"])
+            walk_kw["mag"] = Magnetometer(th, m[k], calibrated=False,
+                                          source="locationHeadingX/Y/Z (CLHeading raw field, one per heading update)")
+
+    if has("locationTimestamp_since1970") and has("locationLatitude"):
+        t = col("locationTimestamp_since1970")
+        k = collapse_repeats(t)
+        lat, lon = col("locationLatitude")[k], col("locationLongitude")[k]
+        ok = np.isfinite(lat) & np.isfinite(lon)
+        if (~ok).any():
+            repairs.append(Repair("gps", "invalid-fix", int((~ok).sum()), "fixes with latitude/longitude -9999 dropped"))
+        k = k[ok]
+
+        def gcol(c, negative_invalid=False):
+            if c not in df.columns:
+                return np.full(len(k), np.nan)
+            v = col(c)[k]
+            if negative_invalid:
+                v = np.where(v < 0, np.nan, v)  # CoreLocation: -1 = invalid
+            return v
+
+        walk_kw["gps"] = GPS(from_unix(t[k]), lat[ok], lon[ok], gcol("locationAltitude"),
+                             gcol("locationSpeed", True), gcol("locationCourse", True),
+                             gcol("locationHorizontalAccuracy", True), gcol("locationVerticalAccuracy", True))
+
+    if has("motionTimestamp_sinceReboot") and has("motionYaw"):
+        t = col("motionTimestamp_sinceReboot")
+        k = clean_times(t, "attitude", repairs)
+        walk_kw["attitude"] = Attitude(from_reboot(t[k]), col("motionRoll")[k], col("motionPitch")[k],
+                                       col("motionYaw")[k],
+                                       source="motionRoll/Pitch/Yaw (CoreMotion, rad; reference frame "
+                                              f"{df['motionAttitudeReferenceFrame'].dropna().iloc[0] if 'motionAttitudeReferenceFrame' in df and df['motionAttitudeReferenceFrame'].notna().any() else 'unknown'})")
+
+    if has("pedometerNumberofSteps") and has("pedometerEndDate"):
+        end = pd.to_datetime(df["pedometerEndDate"], errors="coerce", utc=True, format="ISO8601")
+        t_end = (end - pd.Timestamp(0, tz="UTC")).dt.total_seconds().to_numpy()
+        k = collapse_repeats(t_end)
+        dist = col("pedometerDistance")[k] if "pedometerDistance" in df else np.full(len(k), np.nan)
+        walk_kw["pedometer"] = Pedometer(from_unix(t_end[k]), col("pedometerNumberofSteps")[k], dist)
+
+    device = str(df["deviceID"].dropna().iloc[0]) if "deviceID" in df and df["deviceID"].notna().any() else ""
+    meta = Metadata(
+        format="sensorlog-v5" if v5 else "sensorlog-2015", app="SensorLog",
+        app_version="v5 (units in header)" if v5 else "2015 (plain header)",
+        device=device, platform="ios",
+        start_utc=datetime.fromtimestamp(t0_unix, tz=timezone.utc), t0_unix=t0_unix,
+        clock=(f"IMU sinceReboot + {offset:.3f} s = UNIX time; offset = median of loggingTime - "
+               f"accelerometerTimestamp_sinceReboot over {len(df)} rows (IQR {spread * 1000:.1f} ms); {tz_note}"),
+        extra={"clock_offset_s": offset, "clock_offset_iqr_s": spread},
+    )
+    return Walk(source=label, meta=meta, accel=accel, repairs=repairs, **walk_kw)
+
+
+def _logging_time_unix(label, df, col):
+    """``loggingTime`` as UNIX seconds, and a note on how its time zone was known."""
+    s = df["loggingTime"].astype(str)
+    has_zone = s.str.contains(r"[+-]\d\d:\d\d$|Z$", regex=True).iloc[0]
+    parsed = pd.to_datetime(s, errors="coerce", utc=has_zone, format="ISO8601")
+    bad = parsed.isna().to_numpy()
+    if bad.all():
+        raise LogFormatError(label, f"expected a date and time, found {s.iloc[0]!r}", line=2, column="loggingTime")
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise LogFormatError(label, f"expected a date and time, found {s.iloc[i]!r}", line=i + 2, column="loggingTime")
+    if has_zone:
+        unix = (parsed - pd.Timestamp(0, tz="UTC")).dt.total_seconds().to_numpy()
+        return unix, "loggingTime carries its UTC offset"
+    naive = (parsed - pd.Timestamp(0)).dt.total_seconds().to_numpy()
+    for ref in ("locationHeadingTimestamp_since1970", "locationTimestamp_since1970"):
+        if ref in df.columns:
+            r = col(ref)
+            ok = np.isfinite(r)
+            if ok.any():
+                zone = float(np.round(np.median(naive[ok] - r[ok]) / 900.0) * 900.0)
+                return naive - zone, (f"loggingTime is local time without a zone; UTC{zone / 3600:+.2f} h "
+                                      f"recovered from {ref}")
+    return naive, "loggingTime has no zone and no UNIX timestamps to recover it: taken as UTC"

@@ -217,3 +217,23 @@ def load(walk_id: str, role: str = "log"):
 def fetch_all() -> dict[str, dict[str, Path | None]]:
     """Fetch every walk of the manifest."""
     return {w.id: fetch(w.id) for w in walks()}
+
+
+def select(walks_param="all") -> list[str]:
+    """Walk ids chosen by a notebook's ``walks`` parameter.
+
+    Parameters
+    ----------
+    walks_param : str or list of str
+        "all" (every walk of the manifest), one id, ids separated by commas, or a list of ids
+        (papermill: ``-p walks thesis-2015``).
+    """
+    if isinstance(walks_param, str):
+        if walks_param.strip().lower() == "all":
+            return walk_ids()
+        ids = [s.strip() for s in walks_param.split(",") if s.strip()]
+    else:
+        ids = list(walks_param)
+    for i in ids:
+        entry(i)  # raises DataError naming the unknown id
+    return ids

@@ -1,0 +1,38 @@
+# Jupyter Book 1 configuration. Built from the repository root:
+#   jupyter-book build . --config book/_config.yml --toc book/_toc.yml -W -n --keep-going
+title: "Walking trajectories from smartphone sensors: a reproducible companion"
+author: "The walktraj contributors, after Li Yang (2015)"
+copyright: "2026"
+only_build_toc_files: true
+exclude_patterns: [".venv/*", "_build/*", "src/*", "tests/*", "data/*", "benchmarks/*", "out/*", "**.ipynb_checkpoints"]
+
+execute:
+  execute_notebooks: force
+  timeout: 600
+  # A failing cell must fail the build (otherwise jupyter-book still exits 0).
+  raise_on_error: true
+  allow_errors: false
+
+sphinx:
+  config:
+    nb_execution_raise_on_error: true
+    suppress_warnings: ["mystnb.unknown_mime_type"]
+    bibtex_reference_style: author_year
+    html_show_copyright: false
+
+bibtex_bibfiles:
+  - book/references.bib
+
+parse:
+  myst_enable_extensions:
+    - dollarmath
+    - amsmath
+
+html:
+  use_repository_button: false
+  home_page_in_navbar: true
+
+launch_buttons:
+  notebook_interface: classic
+  binderhub_url: ""
+  thebe: false

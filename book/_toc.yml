@@ -1,5 +1,7 @@
 # Table of contents. Paths are relative to the repository root (the book's source folder).
+# Add chapters under `chapters:` in order; keep book/references last.
 format: jb-book
 root: book/intro
 chapters:
 - file: chapters/01_ingest
+- file: book/references

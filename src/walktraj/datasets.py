@@ -60,6 +60,7 @@ class WalkEntry:
     device: str = ""
     app: str = ""
     licence: str = ""
+    licence_url: str = ""
     attribution: str = ""
     truth: dict[str, Any] = field(default_factory=dict)
     local: bool = False
@@ -92,7 +93,7 @@ def _parse(path: Path, local: bool) -> list[WalkEntry]:
     for w in doc.get("walk", []):
         files = tuple(WalkFile(role=x["role"], path=x["path"], url=x.get("url", ""), sha256=x.get("sha256", ""))
                       for x in w.get("files", []))
-        kw = {k: w[k] for k in ("place", "recorded", "device", "app", "licence", "attribution") if k in w}
+        kw = {k: w[k] for k in ("place", "recorded", "device", "app", "licence", "licence_url", "attribution") if k in w}
         out.append(WalkEntry(id=w["id"], title=w.get("title", w["id"]), files=files,
                              truth=dict(w.get("truth", {})), local=local, **kw))
     return out

@@ -1,0 +1,65 @@
+"""The book's configuration is consistent before any build: the table of contents names files that
+exist, and every citation key used in the chapters is in the bibliography (a missing one would fail
+the `-W` build only after every notebook has executed)."""
+import re
+from pathlib import Path
+
+import nbformat
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+BIB = ROOT / "book" / "references.bib"
+SUFFIXES = (".md", ".ipynb")
+
+
+def _toc_files(node) -> list[str]:
+    out = []
+    if isinstance(node, dict):
+        for k, v in node.items():
+            if k in ("file", "root"):
+                out.append(v)
+            else:
+                out += _toc_files(v)
+    elif isinstance(node, list):
+        for v in node:
+            out += _toc_files(v)
+    return out
+
+
+def _bib_keys() -> list[str]:
+    return re.findall(r"^@\w+\{([^,\s]+),", BIB.read_text(), flags=re.M)
+
+
+def _sources() -> dict[Path, str]:
+    texts = {}
+    for p in [*ROOT.glob("chapters/*.ipynb"), *ROOT.glob("book/*.md")]:
+        if p.suffix == ".ipynb":
+            nb = nbformat.read(p, as_version=4)
+            texts[p] = "\n".join(c.source for c in nb.cells if c.cell_type == "markdown")
+        else:
+            texts[p] = p.read_text()
+    return texts
+
+
+def test_every_toc_entry_exists():
+    toc = yaml.safe_load((ROOT / "book" / "_toc.yml").read_text())
+    files = _toc_files(toc)
+    assert "book/intro" in files
+    missing = [f for f in files if not any((ROOT / (f + s)).is_file() or (ROOT / f).is_file() for s in SUFFIXES)]
+    assert not missing, f"book/_toc.yml names files that do not exist: {missing}"
+
+
+def test_bibliography_keys_are_unique():
+    keys = _bib_keys()
+    assert keys and len(keys) == len(set(keys)), f"duplicate keys in {BIB.name}"
+
+
+def test_every_cited_key_is_in_the_bibliography():
+    known = set(_bib_keys())
+    unknown = {}
+    for p, text in _sources().items():
+        for group in re.findall(r"\{cite(?::\w+)?\}`([^`]+)`", text):
+            for key in (k.strip() for k in group.split(",")):
+                if key not in known:
+                    unknown.setdefault(str(p.relative_to(ROOT)), []).append(key)
+    assert not unknown, f"citation keys missing from book/references.bib: {unknown}"

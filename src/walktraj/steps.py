@@ -1,0 +1,654 @@
+"""Steps, step length and speed (thesis chapter 5): the thesis' detector and one for any phone.
+
+Two detectors share one result type, :class:`StepResult`:
+
+``method="thesis"``
+    What the thesis' program did (``THESIS_METHOD.md``, chapter 5): the accelerometer in iOS g-units,
+    the program's filter (a = 0.5, N = 6 passes), the roll angle of eq. 4.1.2.1, and every peak of
+    that roll with a prominence of at least 3 degrees (MATLAB ``findpeaks(..., 'MinPeakProminence', 3)``,
+    which :func:`scipy.signal.find_peaks` computes the same way). Gaps between peaks are capped at
+    0.6 s; the median gap is the "time per step".
+
+``method="default"``
+    Works for a phone held in any orientation, at any rate from 15 to 500 Hz, for any reader:
+
+    1. *Vertical acceleration.* The accelerometer is put on a uniform time grid at its own median
+       rate, gravity is its zero-phase low-pass below :data:`GRAVITY_CUTOFF_HZ`, and the signal is
+       the specific force along gravity minus gravity's magnitude (m/s^2). Projecting on gravity
+       makes it independent of how the phone is held; the roll angle the thesis used only works for
+       a level phone with its top pointing forward.
+    2. *Walking or not.* Sliding windows of :data:`WINDOW_S` seconds (hop :data:`HOP_S`). A window is
+       walking when the signal moves (standard deviation above :data:`MIN_STD_MPS2`) *and* repeats
+       itself (normalised autocorrelation above :data:`MIN_AUTOCORR` at some lag of one or two steps
+       for cadences in :data:`CADENCE_RANGE_HZ`). These are the idle and walking tests of Rai et al.'s
+       Zee (MobiCom 2012) with its published thresholds (0.01 g, 0.7), not values tuned on our
+       logs. Standing still fails the first test, picking the phone up or turning it in the hand
+       fails the second, so neither counts steps.
+    3. *Cadence.* For each walking segment, the frequency of the largest spectral peak of the
+       vertical acceleration inside :data:`CADENCE_RANGE_HZ`, the range of human step frequency from
+       slow walking to running.
+    4. *Steps.* The segment is band-passed around its own cadence ``f_c`` (zero-phase Butterworth,
+       ``BAND_LOW * f_c`` to ``BAND_HIGH * f_c``: wide enough for the cadence to drift by a third,
+       narrow enough to drop the stride sway at ``f_c / 2`` and the heel-strike harmonic at
+       ``2 f_c``), so one step is one cycle. Each peak is one step when it is at least
+       :data:`MIN_INTERVAL_FRACTION` of a step period after the previous one and its prominence is at
+       least :data:`MIN_PROMINENCE_FRACTION` of the segment's typical peak-to-trough swing
+       (``2 sqrt 2`` times its RMS, the swing of a sinusoid). Both thresholds scale with the walk
+       itself, so no unit or phone-specific constant enters. Peak times are refined by fitting a
+       parabola through the three samples around each peak, so a 15 Hz log still times steps to a
+       few milliseconds.
+
+Step length models (:func:`step_lengths`): the thesis' fixed 0.65 m (text) / 0.7 m (program),
+Weinberg's ``K * (a_max - a_min) ** (1/4)`` per step (Analog Devices AN-602, 2002), and the same
+model with ``K`` calibrated on the walk's own GPS where the fixes are good (:func:`calibrate_weinberg`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage, signal
+
+from . import attitude, filters
+from .geo import LocalPlane
+from .walk import G0, Walk
+
+#: Thesis step detector: minimum roll-peak prominence (degrees), MATLAB ``MinPeakProminence``.
+THESIS_MIN_PROMINENCE_DEG = 3.0
+#: Thesis: gaps between steps are capped at this (s).
+THESIS_MAX_GAP_S = 0.6
+#: Thesis step size, as its text states (m).
+THESIS_STEP_TEXT_M = 0.65
+#: Thesis step size, as its program uses (m).
+THESIS_STEP_PROGRAM_M = 0.7
+#: Thesis filter (program): weight and number of passes.
+THESIS_FILTER = (0.5, 6)
+
+#: Gravity = the accelerometer below this (Hz): a quarter of the slowest cadence, so steps do not
+#: leak into it, fast enough to follow the hand tilting the phone within about 2 s.
+GRAVITY_CUTOFF_HZ = 0.25
+#: The vertical acceleration is low-passed at this (Hz) before segmentation and step amplitude:
+#: above twice the fastest cadence, below the Nyquist frequency of a 15 Hz log (7.5 Hz).
+SIGNAL_CUTOFF_HZ = 5.0
+#: Human step frequency from slow walking to running (Hz).
+CADENCE_RANGE_HZ = (1.0, 3.5)
+#: Segmentation window (s): at least four steps at the slowest cadence.
+WINDOW_S = 4.0
+#: Segmentation hop (s).
+HOP_S = 0.25
+#: Idle test: standard deviation below this is standing still (m/s^2); Zee's 0.01 g.
+MIN_STD_MPS2 = 0.01 * G0
+#: Walking test: normalised autocorrelation above this at a step or stride lag; Zee's 0.7.
+MIN_AUTOCORR = 0.7
+#: Walking segments closer than this (s) are merged (a pause shorter than one slow stride).
+MERGE_GAP_S = 1.0
+#: Walking segments shorter than this (s) are dropped (fewer than two steps at a slow cadence).
+MIN_SEGMENT_S = 2.0
+#: Band-pass edges as fractions of the segment cadence.
+BAND_LOW, BAND_HIGH = 0.6, 1.6
+#: A step comes at least this fraction of a step period after the previous one.
+MIN_INTERVAL_FRACTION = 0.6
+#: A step's peak prominence is at least this fraction of the segment's typical swing.
+MIN_PROMINENCE_FRACTION = 0.25
+
+#: Weinberg constant K (m per (m/s^2)^(1/4)) used when a walk has no good GPS to calibrate it.
+#: It is the value :func:`calibrate_weinberg` fits on the thesis walk (``tests/test_steps.py``
+#: checks that it still does, within 5%), so it is measured, not chosen; on another person or
+#: phone it is only a first guess.
+WEINBERG_K_DEFAULT = 0.45
+#: A GPS fix is good for calibration when its horizontal accuracy is at most this (m).
+GOOD_GPS_ACC_M = 10.0
+#: Calibration stretches: consecutive good fixes spanning at least this long (s).
+MIN_GPS_STRETCH_S = 20.0
+#: GPS positions are smoothed by a centred straight-line fit over this long (s) before their path
+#: length is summed: 1 Hz fixes wander by metres, and summing the zig-zag inflates the distance.
+GPS_SMOOTH_S = 5.0
+
+
+@dataclass
+class StepResult:
+    """Detected steps of one walk.
+
+    Attributes
+    ----------
+    times_s : ndarray, shape (n,)
+        Time of each step (s from the walk's origin).
+    count : int
+        Number of steps.
+    cadence_hz : float
+        Step frequency (Hz): for "default" the spectral cadence of the walking segments weighted by
+        their duration; for "thesis" one over the median gap.
+    walking_time_s : float
+        Time spent walking (s): the walking segments' total duration ("thesis": the whole log).
+    walking : list of (start_s, end_s)
+        Walking segments.
+    method : str
+        "thesis" or "default".
+    intervals_s : ndarray, shape (n,)
+        Time per step (s): the gap to the previous step ("thesis": capped at 0.6 s; the first step
+        and a step opening a segment get the median gap).
+    amplitude_mps2 : ndarray, shape (n,)
+        Peak-to-trough vertical acceleration (m/s^2) over the step, for Weinberg's model.
+    signal_t : ndarray, shape (m,)
+        Times (s) of the detection signal.
+    signal : ndarray, shape (m,)
+        The detection signal: filtered roll (degrees) for "thesis", band-passed vertical
+        acceleration (m/s^2) for "default".
+    segment_cadence_hz : ndarray, shape (k,)
+        Cadence of each walking segment (Hz).
+    params : dict
+        The parameters used, by name.
+    """
+
+    times_s: np.ndarray
+    count: int
+    cadence_hz: float
+    walking_time_s: float
+    walking: list[tuple[float, float]]
+    method: str
+    intervals_s: np.ndarray
+    amplitude_mps2: np.ndarray
+    signal_t: np.ndarray
+    signal: np.ndarray
+    segment_cadence_hz: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    params: dict = field(default_factory=dict)
+
+    @property
+    def time_per_step_s(self) -> float:
+        """Median time per step (s), the thesis' "time per step"."""
+        return float(np.median(self.intervals_s)) if self.count else float("nan")
+
+
+# ---------------------------------------------------------------- small signal helpers
+
+def _lowpass(x: np.ndarray, fs: float, cutoff_hz: float, order: int = 4) -> np.ndarray:
+    """Zero-phase Butterworth low-pass along axis 0 (cutoff clipped below Nyquist)."""
+    wn = min(cutoff_hz / (fs / 2.0), 0.95)
+    sos = signal.butter(order, wn, btype="low", output="sos")
+    return signal.sosfiltfilt(sos, x, axis=0, padtype="even")
+
+
+def _bandpass(x: np.ndarray, fs: float, lo_hz: float, hi_hz: float, order: int = 2) -> np.ndarray:
+    """Zero-phase Butterworth band-pass (edges clipped below Nyquist)."""
+    hi = min(hi_hz / (fs / 2.0), 0.95)
+    lo = min(lo_hz / (fs / 2.0), hi * 0.9)
+    sos = signal.butter(order, [lo, hi], btype="band", output="sos")
+    return signal.sosfiltfilt(sos, x, padtype="even")
+
+
+def _uniform(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Resample ``x`` (n, k) at times ``t`` (s) on a uniform grid at the median rate."""
+    dt = np.diff(t)
+    fs = 1.0 / float(np.median(dt[dt > 0]))
+    tu = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * fs)) + 1) / fs
+    xu = np.column_stack([np.interp(tu, t, x[:, j]) for j in range(x.shape[1])])
+    return tu, xu, fs
+
+
+def vertical_acceleration(walk: Walk) -> tuple[np.ndarray, np.ndarray, float]:
+    """Specific force along gravity, gravity removed, on a uniform grid.
+
+    Parameters
+    ----------
+    walk : Walk
+
+    Returns
+    -------
+    t_s : ndarray, shape (m,)
+        Uniform times (s) at the accelerometer's median rate.
+    a_v : ndarray, shape (m,)
+        Vertical acceleration (m/s^2), positive up, low-passed at :data:`SIGNAL_CUTOFF_HZ`.
+    fs : float
+        The grid's rate (Hz).
+    """
+    acc = np.asarray(walk.accel.xyz, dtype=float)
+    ok = np.all(np.isfinite(acc), axis=1)
+    if ok.sum() < 10:
+        raise ValueError(f"{walk.source}: fewer than 10 finite accelerometer samples")
+    tu, xu, fs = _uniform(walk.accel.t[ok], acc[ok])
+    g = _lowpass(xu, fs, GRAVITY_CUTOFF_HZ, order=2)
+    gn = np.linalg.norm(g, axis=1)
+    # Specific force points up when still, so its component along the gravity estimate minus the
+    # estimate's length is the upward acceleration of the phone.
+    a_v = np.einsum("ij,ij->i", xu, g) / np.maximum(gn, 1e-9) - gn
+    return tu, _lowpass(a_v, fs, SIGNAL_CUTOFF_HZ), fs
+
+
+def _parabolic(y: np.ndarray, i: np.ndarray) -> np.ndarray:
+    """Sub-sample offset (samples, in [-0.5, 0.5]) of the maxima at indices ``i`` of ``y``."""
+    i = np.clip(i, 1, len(y) - 2)
+    a, b, c = y[i - 1], y[i], y[i + 1]
+    den = a - 2 * b + c
+    off = np.where(np.abs(den) > 1e-12, 0.5 * (a - c) / np.where(den == 0, 1, den), 0.0)
+    return np.clip(off, -0.5, 0.5)
+
+
+def dominant_frequency(x: np.ndarray, fs: float, band_hz: tuple[float, float] = CADENCE_RANGE_HZ) -> float:
+    """Dominant frequency (Hz) of ``x`` inside ``band_hz``.
+
+    The largest peak of the Hann-windowed periodogram (zero-padded to 0.005 Hz bins) inside the band,
+    refined to the power-weighted mean frequency within +-25 % of it.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+        Samples (any unit) at rate ``fs``.
+    fs : float
+        Sample rate (Hz).
+    band_hz : (float, float)
+        Search band (Hz).
+    """
+    x = np.asarray(x, dtype=float) - np.mean(x)
+    nfft = max(int(2 ** np.ceil(np.log2(max(len(x), fs / 0.005)))), 16)
+    p = np.abs(np.fft.rfft(x * np.hanning(len(x)), nfft)) ** 2
+    f = np.fft.rfftfreq(nfft, 1.0 / fs)
+    inband = np.flatnonzero((f >= band_hz[0]) & (f <= band_hz[1]))
+    if len(inband) == 0:
+        return float("nan")
+    k = inband[np.argmax(p[inband])]
+    # Power-weighted mean frequency within +-25 % of the peak: for a cadence that drifts (a
+    # frequency-modulated signal) the peak bin can be a sideband, while the first moment of the
+    # power spectrum is the mean instantaneous frequency.
+    near = (f >= 0.75 * f[k]) & (f <= 1.25 * f[k])
+    return float(np.sum(f[near] * p[near]) / np.sum(p[near]))
+
+
+# ---------------------------------------------------------------- walking segmentation
+
+def walking_windows(a_v: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Zee's idle and walking tests on sliding windows.
+
+    Parameters
+    ----------
+    a_v : ndarray, shape (m,)
+        Vertical acceleration (m/s^2) on a uniform grid at ``fs`` (Hz).
+    fs : float
+
+    Returns
+    -------
+    centre_idx : ndarray of int, shape (w,)
+        Sample index of each window's centre.
+    std_mps2 : ndarray, shape (w,)
+        Standard deviation of each window (m/s^2).
+    autocorr : ndarray, shape (w,)
+        Largest normalised autocorrelation at lags of one or two steps for cadences in
+        :data:`CADENCE_RANGE_HZ`.
+    """
+    n_win = int(round(WINDOW_S * fs))
+    hop = max(int(round(HOP_S * fs)), 1)
+    if len(a_v) < n_win:
+        n_win = len(a_v)
+    win = np.lib.stride_tricks.sliding_window_view(a_v, n_win)[::hop]
+    win = win - win.mean(axis=1, keepdims=True)
+    std = win.std(axis=1)
+    nfft = int(2 ** np.ceil(np.log2(2 * n_win)))
+    spec = np.fft.rfft(win, nfft, axis=1)
+    ac = np.fft.irfft(np.abs(spec) ** 2, nfft, axis=1)[:, :n_win]
+    lags = np.arange(n_win)
+    # Unbiased estimate, normalised by the zero-lag value: 1 for a perfectly periodic window.
+    ac = ac / np.maximum(ac[:, :1], 1e-12) * n_win / np.maximum(n_win - lags, 1)
+    lo = int(np.floor(fs / CADENCE_RANGE_HZ[1]))
+    hi = min(int(np.ceil(2 * fs / CADENCE_RANGE_HZ[0])), n_win // 2)
+    # Only lags past the first zero crossing count: a single smooth jolt (the phone picked up) is
+    # strongly correlated with itself at small lags without being periodic.
+    below = ac < 0
+    first_zero = np.where(below.any(axis=1), below.argmax(axis=1), n_win)
+    valid = (lags >= lo) & (lags <= hi) & (lags[None, :] >= first_zero[:, None])
+    acmax = np.where(valid, ac, -np.inf).max(axis=1) if hi > lo else np.zeros(len(win))
+    acmax = np.where(np.isfinite(acmax), acmax, 0.0)
+    centre = np.arange(len(win)) * hop + n_win // 2
+    return centre, std, acmax
+
+
+def _segments(mask: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
+    """(start_s, end_s) of runs of True in ``mask`` on times ``t``."""
+    d = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
+    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
+    return [(float(t[a]), float(t[b])) for a, b in zip(starts, ends)]
+
+
+def walking_segments(t: np.ndarray, a_v: np.ndarray, fs: float) -> list[tuple[float, float]]:
+    """Walking segments (s): every window passing both tests covers its whole span; segments
+    closer than :data:`MERGE_GAP_S` are merged and ones shorter than :data:`MIN_SEGMENT_S` dropped.
+
+    Parameters
+    ----------
+    t : ndarray, shape (m,)
+        Uniform times (s).
+    a_v : ndarray, shape (m,)
+        Vertical acceleration (m/s^2).
+    fs : float
+        Rate (Hz) of ``t``.
+    """
+    centre, std, ac = walking_windows(a_v, fs)
+    ok = (std > MIN_STD_MPS2) & (ac > MIN_AUTOCORR)
+    # A window that passes shows walking over its whole span; mark the span, not just the centre,
+    # so the first and last steps of a bout are inside the segment. Spans are unioned via a
+    # difference array (vectorised).
+    half = int(round(WINDOW_S * fs)) // 2
+    cover = np.zeros(len(t) + 1, dtype=int)
+    np.add.at(cover, np.clip(centre[ok] - half, 0, len(t)), 1)
+    np.add.at(cover, np.clip(centre[ok] + half, 0, len(t)), -1)
+    mask = np.cumsum(cover[:-1]) > 0
+    segs = _segments(mask, t)
+    merged: list[tuple[float, float]] = []
+    for s in segs:  # a few segments per walk, not samples
+        if merged and s[0] - merged[-1][1] < MERGE_GAP_S:
+            merged[-1] = (merged[-1][0], s[1])
+        else:
+            merged.append(s)
+    return [s for s in merged if s[1] - s[0] >= MIN_SEGMENT_S]
+
+
+# ---------------------------------------------------------------- detectors
+
+def _amplitude(t_u: np.ndarray, a_v: np.ndarray, fs: float, steps_s: np.ndarray, period_s: np.ndarray) -> np.ndarray:
+    """Peak-to-trough vertical acceleration (m/s^2) within one step period centred on each step."""
+    if len(steps_s) == 0:
+        return np.zeros(0)
+    idx = np.clip(np.round((steps_s - t_u[0]) * fs).astype(int), 0, len(a_v) - 1)
+    out = np.empty(len(steps_s))
+    # One max/min filter per distinct (rounded) period: a handful per walk.
+    size = np.maximum(np.round(period_s * fs).astype(int), 3)
+    for s in np.unique(size):
+        sel = size == s
+        mx = ndimage.maximum_filter1d(a_v, s, mode="nearest")
+        mn = ndimage.minimum_filter1d(a_v, s, mode="nearest")
+        out[sel] = mx[idx[sel]] - mn[idx[sel]]
+    return out
+
+
+def _detect_thesis(walk: Walk) -> StepResult:
+    t = walk.accel.t
+    acc = filters.thesis_program_filter(walk.accel.ios_g(), *THESIS_FILTER)
+    roll, _ = attitude.thesis_tilt(acc)
+    pk, _ = signal.find_peaks(roll, prominence=THESIS_MIN_PROMINENCE_DEG)
+    times = t[pk]
+    gaps = np.minimum(np.diff(times), THESIS_MAX_GAP_S)
+    med = float(np.median(gaps)) if len(gaps) else float("nan")
+    intervals = np.concatenate([[med], gaps]) if len(times) else np.zeros(0)
+    tu, a_v, fs = vertical_acceleration(walk)
+    amp = _amplitude(tu, a_v, fs, times, np.full(len(times), med if np.isfinite(med) else 0.5))
+    return StepResult(
+        times_s=times, count=len(times), cadence_hz=1.0 / med if len(gaps) else float("nan"),
+        walking_time_s=float(t[-1] - t[0]), walking=[(float(t[0]), float(t[-1]))], method="thesis",
+        intervals_s=intervals, amplitude_mps2=amp, signal_t=t, signal=roll,
+        params={"filter_alpha": THESIS_FILTER[0], "filter_passes": THESIS_FILTER[1],
+                "min_prominence_deg": THESIS_MIN_PROMINENCE_DEG, "max_gap_s": THESIS_MAX_GAP_S},
+    )
+
+
+def _detect_default(walk: Walk) -> StepResult:
+    tu, a_v, fs = vertical_acceleration(walk)
+    segs = walking_segments(tu, a_v, fs)
+    bp_all = np.full(len(tu), np.nan)
+    times, intervals, periods, cads, walking, walk_cads = [], [], [], [], [], []
+    pad = int(round(2.0 * fs))  # filter on a slightly longer stretch: no edge transient inside
+    for s0, s1 in segs:  # one pass per walking segment
+        i0, i1 = np.searchsorted(tu, [s0, s1])
+        j0, j1 = max(i0 - pad, 0), min(i1 + pad + 1, len(tu))
+        f_c = dominant_frequency(a_v[i0:i1 + 1], fs)
+        cads.append(f_c)
+        bp = _bandpass(a_v[j0:j1], fs, BAND_LOW * f_c, BAND_HIGH * f_c)
+        core = bp[i0 - j0:i1 - j0 + 1]
+        bp_all[i0:i1 + 1] = core
+        swing = 2.0 * np.sqrt(2.0) * np.sqrt(np.mean(core ** 2))
+        pk, _ = signal.find_peaks(core, distance=max(int(MIN_INTERVAL_FRACTION * fs / f_c), 1),
+                                  prominence=MIN_PROMINENCE_FRACTION * swing)
+        ts = tu[i0 + pk] + _parabolic(core, pk) / fs
+        period = 1.0 / f_c
+        # Walking time runs from half a step before the first step to half a step after the last:
+        # the windows that found the segment reach up to half a window beyond the walking.
+        if len(ts):
+            walking.append((float(ts[0] - period / 2), float(ts[-1] + period / 2)))
+        gaps = np.diff(ts)
+        times.append(ts)
+        intervals.append(np.concatenate([[period], gaps]) if len(ts) else np.zeros(0))
+        periods.append(np.full(len(ts), period))
+    times_s = np.concatenate(times) if times else np.zeros(0)
+    dur = np.array([b - a for a, b in walking])
+    walk_cads = np.array([c for c, t in zip(cads, times) if len(t)])
+    cad = float(np.sum(walk_cads * dur) / dur.sum()) if len(walking) else float("nan")
+    per = np.concatenate(periods) if periods else np.zeros(0)
+    amp = _amplitude(tu, a_v, fs, times_s, per)
+    return StepResult(
+        times_s=times_s, count=len(times_s), cadence_hz=cad, walking_time_s=float(dur.sum()),
+        walking=walking, method="default",
+        intervals_s=np.concatenate(intervals) if intervals else np.zeros(0),
+        amplitude_mps2=amp, signal_t=tu, signal=bp_all, segment_cadence_hz=walk_cads,
+        params={"gravity_cutoff_hz": GRAVITY_CUTOFF_HZ, "signal_cutoff_hz": SIGNAL_CUTOFF_HZ,
+                "cadence_range_hz": CADENCE_RANGE_HZ, "window_s": WINDOW_S, "hop_s": HOP_S,
+                "min_std_mps2": MIN_STD_MPS2, "min_autocorr": MIN_AUTOCORR,
+                "merge_gap_s": MERGE_GAP_S, "min_segment_s": MIN_SEGMENT_S,
+                "band": (BAND_LOW, BAND_HIGH), "min_interval_fraction": MIN_INTERVAL_FRACTION,
+                "min_prominence_fraction": MIN_PROMINENCE_FRACTION, "rate_hz": fs},
+    )
+
+
+def detect_steps(walk: Walk, method: str = "default") -> StepResult:
+    """Detect the steps of a walk.
+
+    Parameters
+    ----------
+    walk : Walk
+        Any loaded log (only the accelerometer is used).
+    method : {"default", "thesis"}
+        "thesis": peaks of the filtered roll angle as the thesis' program found them;
+        "default": band-passed vertical acceleration inside walking segments (module docstring).
+
+    Returns
+    -------
+    StepResult
+    """
+    if method == "thesis":
+        return _detect_thesis(walk)
+    if method == "default":
+        return _detect_default(walk)
+    raise ValueError(f"method must be 'default' or 'thesis', not {method!r}")
+
+
+# ---------------------------------------------------------------- step length
+
+def step_speed(result: StepResult, step_lengths_m) -> np.ndarray:
+    """Speed per step (m/s), eq. 5.2.2.1: step length over time per step.
+
+    Parameters
+    ----------
+    result : StepResult
+    step_lengths_m : float or ndarray, shape (n,)
+        Step length(s) (m).
+    """
+    return np.asarray(step_lengths_m, dtype=float) / result.intervals_s
+
+
+def weinberg(amplitude_mps2: np.ndarray, k: float = WEINBERG_K_DEFAULT) -> np.ndarray:
+    """Weinberg's step length ``K * (a_max - a_min) ** 0.25`` (m).
+
+    Parameters
+    ----------
+    amplitude_mps2 : ndarray, shape (n,)
+        Peak-to-trough vertical acceleration per step (m/s^2).
+    k : float
+        Constant (m per (m/s^2)^(1/4)).
+    """
+    return k * np.power(np.maximum(np.asarray(amplitude_mps2, dtype=float), 0.0), 0.25)
+
+
+@dataclass
+class GpsDistance:
+    """Path length of the GPS track.
+
+    Attributes
+    ----------
+    distance_m : float
+        Length (m) of the smoothed track over the good fixes.
+    t_s, east_m, north_m : ndarray
+        The smoothed good fixes (s, m, m) on a local tangent plane at the first one.
+    good : ndarray of bool
+        Which of the walk's fixes were good (finite, horizontal accuracy <= ``max_acc_m``).
+    stretches : list of (start_s, end_s)
+        Runs of good fixes without gaps longer than 3 s, at least :data:`MIN_GPS_STRETCH_S` long.
+    stretch_distance_m : ndarray
+        Smoothed path length (m) of each stretch.
+    """
+
+    distance_m: float
+    t_s: np.ndarray
+    east_m: np.ndarray
+    north_m: np.ndarray
+    good: np.ndarray
+    stretches: list[tuple[float, float]]
+    stretch_distance_m: np.ndarray
+
+
+def gps_distance(walk: Walk, max_acc_m: float = GOOD_GPS_ACC_M, smooth_s: float = GPS_SMOOTH_S) -> GpsDistance | None:
+    """Distance walked according to GPS: good fixes, smoothed, path length summed.
+
+    Parameters
+    ----------
+    walk : Walk
+    max_acc_m : float
+        Fixes with a horizontal accuracy worse than this (m) are not used.
+    smooth_s : float
+        Width (s) of the centred straight-line fit (Savitzky-Golay, order 1) applied to east and
+        north, per stretch of fixes without a gap over 3 s.
+
+    Returns
+    -------
+    GpsDistance or None
+        None when the walk has fewer than three good fixes.
+    """
+    g = walk.gps
+    if g is None or len(g) < 3:
+        return None
+    acc = g.h_acc_m
+    # A fix without a stated accuracy is not trusted (SensorLog's invalid -1 is NaN here).
+    good = np.isfinite(g.lat) & np.isfinite(g.lon) & np.isfinite(acc) & (acc <= max_acc_m)
+    if good.sum() < 3:
+        return None
+    t, lat, lon = g.t[good], g.lat[good], g.lon[good]
+    e, n = LocalPlane(float(lat[0]), float(lon[0])).to_enu(lat, lon)
+    brk = np.flatnonzero(np.diff(t) > 3.0) + 1
+    es, ns, stretches, dists = [], [], [], []
+    for idx in np.split(np.arange(len(t)), brk):  # a few stretches per walk
+        dt = np.median(np.diff(t[idx])) if len(idx) > 1 else 1.0
+        w = int(round(smooth_s / dt)) // 2 * 2 + 1  # odd, >= 1
+        if len(idx) > w and w >= 3:
+            # Local straight-line fit (Savitzky-Golay, order 1): a centred average that keeps
+            # straight stretches and the track's ends where they are.
+            se = signal.savgol_filter(e[idx], w, 1, mode="interp")
+            sn = signal.savgol_filter(n[idx], w, 1, mode="interp")
+        else:
+            se, sn = e[idx], n[idx]
+        es.append(se)
+        ns.append(sn)
+        if t[idx[-1]] - t[idx[0]] >= MIN_GPS_STRETCH_S:
+            stretches.append((float(t[idx[0]]), float(t[idx[-1]])))
+            dists.append(float(np.sum(np.hypot(np.diff(se), np.diff(sn)))))
+    return GpsDistance(distance_m=float(np.sum(dists)), t_s=t, east_m=np.concatenate(es),
+                       north_m=np.concatenate(ns), good=good, stretches=stretches,
+                       stretch_distance_m=np.array(dists))
+
+
+@dataclass
+class StepLengthFit:
+    """Weinberg's constant fitted on a walk's good GPS.
+
+    Attributes
+    ----------
+    k : float
+        Fitted constant (m per (m/s^2)^(1/4)).
+    mean_step_m : float
+        Mean fitted step length over the calibration stretches (m).
+    gps_distance_m : float
+        Smoothed GPS path length over the stretches (m).
+    n_steps : int
+        Steps inside the stretches.
+    stretches : list of (start_s, end_s)
+    """
+
+    k: float
+    mean_step_m: float
+    gps_distance_m: float
+    n_steps: int
+    stretches: list[tuple[float, float]]
+
+
+def calibrate_weinberg(walk: Walk, result: StepResult, **gps_kw) -> StepLengthFit | None:
+    """Fit Weinberg's K so the steps inside good-GPS stretches add up to the GPS distance there.
+
+    The least-squares K for ``sum(K * amp_i ** 0.25) = D`` is simply ``D / sum(amp_i ** 0.25)``.
+
+    Parameters
+    ----------
+    walk : Walk
+    result : StepResult
+    **gps_kw
+        Passed to :func:`gps_distance`.
+
+    Returns
+    -------
+    StepLengthFit or None
+        None when the walk has no good GPS stretch with steps in it.
+    """
+    gd = gps_distance(walk, **gps_kw)
+    if gd is None or not gd.stretches:
+        return None
+    inside = np.zeros(result.count, dtype=bool)
+    for a, b in gd.stretches:
+        inside |= (result.times_s >= a) & (result.times_s <= b)
+    if inside.sum() < 10:
+        return None
+    root = np.power(result.amplitude_mps2[inside], 0.25)
+    k = gd.distance_m / float(np.sum(root))
+    return StepLengthFit(k=k, mean_step_m=gd.distance_m / int(inside.sum()), gps_distance_m=gd.distance_m,
+                         n_steps=int(inside.sum()), stretches=gd.stretches)
+
+
+STEP_MODELS = ("thesis-program", "thesis-text", "fixed", "weinberg", "gps")
+
+
+def step_lengths(walk: Walk, result: StepResult, model: str = "weinberg", k: float | None = None,
+                 length_m: float = THESIS_STEP_PROGRAM_M) -> np.ndarray:
+    """Length of every step (m).
+
+    Parameters
+    ----------
+    walk : Walk
+    result : StepResult
+    model : {"fixed", "thesis-program", "thesis-text", "weinberg", "gps"}
+        "fixed": ``length_m`` for every step (default the program's 0.7 m); "thesis-program": 0.7 m;
+        "thesis-text": 0.65 m; "weinberg": Weinberg's model with ``k`` (default
+        :data:`WEINBERG_K_DEFAULT`); "gps": Weinberg's model with K fitted on this walk's good
+        GPS (:func:`calibrate_weinberg`, which also returns the constant).
+    k : float, optional
+        Weinberg constant for "weinberg".
+    length_m : float
+        Step length for "fixed" (m).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Metres per step.
+
+    Raises
+    ------
+    ValueError
+        Unknown model, or "gps" on a walk without a good GPS stretch.
+    """
+    n = result.count
+    if model == "fixed":
+        return np.full(n, float(length_m))
+    if model == "thesis-program":
+        return np.full(n, THESIS_STEP_PROGRAM_M)
+    if model == "thesis-text":
+        return np.full(n, THESIS_STEP_TEXT_M)
+    if model == "weinberg":
+        return weinberg(result.amplitude_mps2, WEINBERG_K_DEFAULT if k is None else k)
+    if model == "gps":
+        fit = calibrate_weinberg(walk, result)
+        if fit is None:
+            raise ValueError(f"{walk.source}: no GPS stretch with horizontal accuracy <= {GOOD_GPS_ACC_M} m "
+                             f"lasting {MIN_GPS_STRETCH_S} s to calibrate the step length on")
+        return weinberg(result.amplitude_mps2, fit.k)
+    raise ValueError(f"model must be one of {STEP_MODELS}, not {model!r}")

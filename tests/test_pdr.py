@@ -1,0 +1,57 @@
+"""Dead reckoning: tracks of known shape from steps and from speed."""
+import numpy as np
+
+from walktraj import pdr
+
+
+def test_steps_heading_north_go_north():
+    tr = pdr.dead_reckon_steps(np.arange(1, 11) * 0.5, 0.7, np.array([0.0, 10.0]), np.array([0.0, 0.0]))
+    assert np.isclose(tr.north_m[-1], 7.0) and np.isclose(tr.east_m[-1], 0.0, atol=1e-12)
+
+
+def test_steps_heading_east_go_east():
+    tr = pdr.dead_reckon_steps(np.arange(1, 11) * 0.5, 0.7, np.array([0.0, 10.0]), np.array([90.0, 90.0]))
+    assert np.isclose(tr.east_m[-1], 7.0) and np.isclose(tr.north_m[-1], 0.0, atol=1e-12)
+
+
+def test_thesis_xy_is_north_east():
+    tr = pdr.dead_reckon_steps(np.array([1.0, 2.0]), 1.0, np.array([0.0, 3.0]), np.array([90.0, 90.0]))
+    x, y = pdr.thesis_xy(tr)
+    # eq. 5.2.3.1: X += L cos(h), Y += L sin(h)
+    assert np.allclose(x[-1], 2 * np.cos(np.radians(90))) and np.allclose(y[-1], 2 * np.sin(np.radians(90)))
+
+
+def test_square_closes():
+    n = 40  # 10 steps per side, headings 0, 90, 180, 270
+    times = np.arange(n) * 0.5 + 0.5
+    heading = np.repeat([0.0, 90.0, 180.0, 270.0], 10)
+    tr = pdr.dead_reckon_steps(times, 0.7, times, heading)
+    assert np.isclose(pdr.closure_error_m(tr), 0.0, atol=1e-9)
+    assert np.isclose(tr.distance_m, 28.0)
+
+
+def test_heading_interpolated_across_north():
+    # heading 350 -> 10 deg: halfway it is 0 (north), not 180
+    tr = pdr.dead_reckon_steps(np.array([0.5]), 1.0, np.array([0.0, 1.0]), np.array([350.0, 10.0]))
+    assert np.isclose(tr.north_m[-1], 1.0)
+
+
+def test_samples_use_real_intervals():
+    rng = np.random.default_rng(0)
+    t = np.cumsum(rng.uniform(0.02, 0.1, 500))
+    tr = pdr.dead_reckon_samples(t, np.full(500, 1.2), np.full(500, 45.0))
+    assert np.isclose(tr.distance_m, 1.2 * (t[-1] - t[0]))
+    assert np.isclose(tr.east_m[-1], tr.north_m[-1])
+
+
+def test_samples_nan_speed_is_still():
+    t = np.arange(10.0)
+    v = np.array([1.0] * 5 + [np.nan] * 5)
+    tr = pdr.dead_reckon_samples(t, v, np.zeros(10))
+    assert np.isclose(tr.north_m[-1], 4.0)
+
+
+def test_speed_held_until_next_step_and_zero_outside_walking():
+    v = pdr.speed_at(np.array([0.5, 1.5, 2.5, 9.0]), np.array([1.0, 2.0]), np.array([1.0, 2.0]),
+                     walking=[(0.9, 5.0)])
+    assert np.allclose(v, [0.0, 1.0, 2.0, 0.0])

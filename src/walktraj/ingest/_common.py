@@ -133,3 +133,202 @@ def collapse_repeats(t: np.ndarray) -> np.ndarray:
     ok = np.flatnonzero(np.isfinite(t))
     _, first = np.unique(t[ok], return_index=True)
     return ok[first]  # np.unique sorts by value, so this is in time order
+
+
+# --- reading text safely -------------------------------------------------------------------
+
+#: Longest excerpt of file content any error message quotes (characters).
+QUOTE_MAX = 60
+#: Bytes read to detect a format; a first line longer than this is not a known log.
+HEAD_BYTES = 65536
+
+
+def quote(text, limit: int = QUOTE_MAX) -> str:
+    """``repr`` of a piece of file content, cut to ``limit`` characters (huge lines stay out of messages)."""
+    s = str(text)
+    return repr(s[:limit] + "...") if len(s) > limit else repr(s)
+
+
+def looks_binary(head: bytes) -> bool:
+    """True for content that is not text: NUL bytes, or many control bytes, in the first block."""
+    if not head:
+        return False
+    if b"\x00" in head[:8192]:
+        return True
+    b = np.frombuffer(head[:8192], dtype=np.uint8)
+    ctrl = (b < 32) & ~np.isin(b, (9, 10, 12, 13))
+    return bool(ctrl.mean() > 0.05)
+
+
+def decode(path, raw: bytes) -> str:
+    """Bytes as text (UTF-8, BOM removed); undecodable bytes raise an error naming the line."""
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = raw[: e.start].count(b"\n") + 1
+        try:
+            return raw.decode("latin-1")  # old exports (phyphox's "°", "µ") may be Latin-1
+        except UnicodeDecodeError:  # pragma: no cover - latin-1 decodes every byte
+            raise LogFormatError(path, "not UTF-8 text", line=line) from None
+
+
+def truncated_tail(text: str, sep: str | None, header_index: int = 0) -> bool:
+    """True when the last line has no newline and fewer fields than the first (a write cut off).
+
+    Parameters
+    ----------
+    sep : str or None
+        Field separator; None for runs of whitespace.
+    """
+    if not text or text.endswith("\n"):
+        return False
+    lines = text.rstrip("\r").rsplit("\n", 1)
+    if len(lines) < 2:
+        return False
+    last = lines[1].strip()
+    header = text.split("\n", header_index + 1)[header_index]
+
+    def nfields(s):
+        return len(s.split(sep)) if sep is not None else len(s.split())
+
+    return 0 < nfields(last) < nfields(header) or (last != "" and nfields(last) == 0)
+
+
+class Container:
+    """The files of a folder or a zip, addressed by their path inside it ("a/b.csv").
+
+    Readers of per-sensor exports (Sensor Logger, phyphox, Oxford) read from either the same way.
+    """
+
+    def __init__(self, path, names, reader, sep: str):
+        self.path = Path(path)
+        self.names = sorted(names)
+        self._reader = reader
+        self._sep = sep
+
+    @classmethod
+    def from_dir(cls, path) -> "Container":
+        """A folder's files and those of its direct subfolders (phyphox's ``meta/``)."""
+        root = Path(path)
+        names = []
+        for p in root.iterdir():
+            if p.is_file():
+                names.append(p.name)
+            elif p.is_dir():
+                names += [f"{p.name}/{q.name}" for q in p.iterdir() if q.is_file()]
+        return cls(root, names, lambda n: (root / n).read_bytes(), "/")
+
+    @classmethod
+    def from_files(cls, root, names) -> "Container":
+        """Named files of a folder (those that exist)."""
+        root = Path(root)
+        return cls(root, [n for n in names if (root / n).is_file()], lambda n: (root / n).read_bytes(), "/")
+
+    @classmethod
+    def from_zip(cls, path) -> "Container":
+        import zipfile
+
+        try:
+            with zipfile.ZipFile(path) as z:
+                names = [i.filename for i in z.infolist() if not i.is_dir()
+                         and not i.filename.startswith("__MACOSX/")]
+        except zipfile.BadZipFile as e:
+            raise LogFormatError(path, f"not a readable zip ({e})") from None
+
+        def read(n):
+            with zipfile.ZipFile(path) as z:
+                return z.read(n)
+
+        return cls(path, names, read, "!")
+
+    def label(self, name: str) -> str:
+        """How messages name a member: ``folder/name`` or ``archive.zip!name``."""
+        return f"{self.path}{self._sep}{name}"
+
+    def read(self, name: str) -> bytes:
+        return self._reader(name)
+
+    def head(self, name: str, n: int = 4096) -> bytes:
+        return self.read(name)[:n]
+
+    def find(self, basename: str, folder: str | None = None) -> str | None:
+        """Member named ``basename`` (case-insensitive), in ``folder`` when given, else the shallowest."""
+        b = basename.lower()
+        hits = [n for n in self.names if n.rsplit("/", 1)[-1].lower() == b
+                and (folder is None or _parent(n) == folder)]
+        return min(hits, key=lambda n: (n.count("/"), n)) if hits else None
+
+    def folder_of(self, name: str) -> str:
+        return _parent(name)
+
+
+def _parent(name: str) -> str:
+    return name.rsplit("/", 1)[0] if "/" in name else ""
+
+
+def read_csv_text(label, raw: bytes, repairs: list[Repair], *, what: str = "CSV", sep: str = ",",
+                  header="infer", names=None, comment=None, decimal: str = ".") -> pd.DataFrame:
+    """One CSV's bytes as a frame, with a cut-off last line dropped and reported.
+
+    Raises :class:`LogFormatError` for an empty file or a malformed table. The frame's index is
+    the data row number (0 = first row after the header), so ``numeric(..., header_lines=h)``
+    names file lines.
+    """
+    if not raw.strip():
+        raise LogFormatError(label, f"file is empty (expected a {what})")
+    if looks_binary(raw[:HEAD_BYTES]):
+        raise LogFormatError(label, f"binary data, not a {what} (starts {quote(raw[:16])})")
+    text = decode(label, raw)
+    if truncated_tail(text, sep if sep != r"\s+" else None, header if isinstance(header, int) else 0):
+        nline = text.count("\n") + 1
+        text = text[: text.rfind("\n") + 1]
+        repairs.append(Repair("file", "truncated-last-line", 1,
+                              f"line {nline} of {Path(str(label).replace('!', '/')).name} ends early "
+                              "(a write cut off); dropped"))
+    import io
+
+    try:
+        return pd.read_csv(io.StringIO(text), sep=sep, header=header, names=names, comment=comment,
+                           skipinitialspace=True, low_memory=False, decimal=decimal)
+    except pd.errors.EmptyDataError:
+        raise LogFormatError(label, f"file is empty (expected a {what})") from None
+    except pd.errors.ParserError as e:
+        msg = str(e)
+        m = __import__("re").search(r"line (\d+)", msg)
+        raise LogFormatError(label, f"not a well-formed {what}: {msg[:160]}",
+                             line=int(m.group(1)) if m else None) from None
+
+
+def int_times(label, df: pd.DataFrame, column: str, header_lines: int = 1) -> np.ndarray:
+    """An integer timestamp column (ns) as int64 when it is one, else float via :func:`numeric`.
+
+    Integer nanoseconds keep full precision through ``t - t0``; float64 would round UNIX ns to
+    ~0.1 µs, harmless, but integers are exact.
+    """
+    s = df[column]
+    if pd.api.types.is_integer_dtype(s):
+        return s.to_numpy(dtype=np.int64)
+    return numeric(label, df, column, header_lines=header_lines)
+
+
+def rel_seconds(t_ns: np.ndarray, t0_ns) -> np.ndarray:
+    """Nanosecond timestamps as seconds after ``t0_ns`` (exact integer subtraction when possible)."""
+    if t_ns.dtype.kind == "i" and isinstance(t0_ns, (int, np.integer)):
+        return (t_ns - np.int64(t0_ns)).astype(float) / 1e9
+    return (np.asarray(t_ns, dtype=float) - float(t0_ns)) / 1e9
+
+
+def drop_nan_rows(xyz: np.ndarray, t: np.ndarray, stream: str, repairs: list[Repair]):
+    """Rows of a 3-axis stream with every axis present; rows with an empty cell dropped, counted.
+
+    Parameters
+    ----------
+    xyz : ndarray, shape (n, 3)
+    t : ndarray, shape (n,)
+        Times (s).
+    """
+    bad = ~np.isfinite(xyz).all(axis=1)
+    if bad.any():
+        repairs.append(Repair(stream, "missing-value", int(bad.sum()),
+                              "rows with an empty or invalid axis value dropped"))
+    return xyz[~bad], t[~bad]

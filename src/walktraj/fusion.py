@@ -1,0 +1,997 @@
+"""Data fusion (thesis chapter 6): the thesis' complementary fusion and an extended Kalman filter.
+
+Thesis fusion (:func:`thesis_fusion`), per gyro sample ``k`` (eq. 6.2.1), heading clockwise from
+north, so ``cos`` is the northward and ``sin`` the eastward part:
+
+* prediction: ``n_k = n_(k-1) + dt v cos(h_(k-1))``, ``e_k = e_(k-1) + dt v sin(h_(k-1))``,
+  ``h_k = h_(k-1) + dt * hdot_k``;
+* heading update every ``heading_every`` samples (eq. 6.2.2): ``h = (1 - a_h) h + a_h compass``;
+* position update every ``position_every`` samples (eq. 6.2.4): ``p = (1 - a_p) p + a_p gps``.
+
+Both updates are first-order recursions of the *correction* (fused minus dead-reckoned), so they are
+written as :func:`scipy.signal.lfilter` over the update samples, no per-sample loop. The thesis
+averaged raw degrees; with ``wrap=True`` the compass-minus-prediction difference is unwrapped first,
+which is the same as averaging on the circle while the correction stays below 180 degrees.
+
+The EKF (:func:`ekf`) has the state ``[east_m, north_m, heading_rad, gyro_bias_rad_s, step_scale]``.
+It is driven per event (every step, GPS fix and 1 Hz compass sample), not per gyro sample: between
+events the gyro's heading change and the steps' distance are integrated vectorised beforehand
+(:func:`ekf_inputs`). Prediction over an event interval with distance ``d``, gyro heading change
+``dh`` and duration ``dt``::
+
+    h' = h + dh - b dt,     hm = h + (dh - b dt) / 2
+    e' = e + s d sin(hm),   n' = n + s d cos(hm),   b' = b,   s' = s
+
+Measurements: a GPS fix ``(e, n)`` with per-axis standard deviation ``h_acc / 1.515`` (the
+platform's horizontal accuracy read as the radius of a 68 % circle of a circular Gaussian), and the
+compass heading where Chapter 3 does not flag the field as disturbed, both gated by a chi-square
+test (99.9 %).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy import signal
+
+from .angles import angdiff, interp_angle, wrap180, wrap360
+from .geo import LocalPlane, destination_geodesic, destination_spherical
+from .track import Track
+
+#: The thesis' fusion weights (eq. 6.2.2 and 6.2.4), "from multiple experiments".
+THESIS_ALPHA_THETA = 0.8
+THESIS_ALPHA_P = 0.8
+#: The thesis program's update rates, in gyro samples: heading every 2nd, position every 100th.
+THESIS_HEADING_EVERY = 2
+THESIS_POSITION_EVERY = 100
+#: The program's step size (m) for its step speed.
+THESIS_STEP_M = 0.7
+#: A held GPS fix older than this (s) does not update the thesis fusion (SensorLog repeats the
+#: last fix on every row; withheld or lost fixes must not be re-applied).
+MAX_FIX_AGE_S = 1.5
+#: CoreLocation's horizontal accuracy read as a 68 % radius: per-axis sigma = h_acc / this.
+ACC68_PER_SIGMA = 1.515
+#: Chi-square gates (99.9 %) for the EKF's 2-D GPS and 1-D compass innovations.
+GATE_GPS = 13.82
+GATE_COMPASS = 10.83
+
+METHODS = ("pdr", "thesis", "ekf")
+
+
+# --------------------------------------------------------------------------------------------
+# Small helpers
+# --------------------------------------------------------------------------------------------
+
+def hold(t_query, t, x):
+    """The last value of ``x`` at or before each ``t_query`` (NaN before the first), and its age (s).
+
+    SensorLog repeats the last GPS fix / heading on every row; this is that behaviour for streams
+    stored at their own rate.
+    """
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    tq = np.asarray(t_query, dtype=float)
+    i = np.searchsorted(t, tq, side="right") - 1
+    ok = i >= 0
+    ic = np.clip(i, 0, max(len(t) - 1, 0))
+    if len(t) == 0:
+        return np.full(tq.shape + x.shape[1:], np.nan), np.full(tq.shape, np.inf)
+    vals = np.where(ok.reshape(ok.shape + (1,) * (x.ndim - 1)), x[ic], np.nan)
+    age = np.where(ok, tq - t[ic], np.inf)
+    return vals, age
+
+
+def unwrap_deg(deg):
+    """Continuous angle (degrees) from wrapped values, NaN kept (np.unwrap on the finite samples)."""
+    d = np.asarray(deg, dtype=float).copy()
+    ok = np.isfinite(d)
+    d[ok] = np.degrees(np.unwrap(np.radians(d[ok])))
+    return d
+
+
+def gps_mask(gps_t, outages=()) -> np.ndarray:
+    """True for the GPS fixes kept, False for those inside any ``(start_s, end_s]`` outage."""
+    t = np.asarray(gps_t, dtype=float)
+    keep = np.ones(len(t), dtype=bool)
+    for a, b in outages:
+        keep &= ~((t > a) & (t <= b))
+    return keep
+
+
+def _hold_corrections(n, idx, values):
+    """Piecewise-constant array of length n: ``values[j]`` from sample ``idx[j]`` on, 0 before."""
+    out = np.zeros(n)
+    if len(idx) == 0:
+        return out
+    j = np.searchsorted(idx, np.arange(n), side="right") - 1
+    return np.where(j >= 0, np.asarray(values)[np.clip(j, 0, None)], 0.0)
+
+
+# --------------------------------------------------------------------------------------------
+# The thesis' fusion
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class ThesisFusion:
+    """Result of :func:`thesis_fusion`.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Gyro sample times (s).
+    heading_gyro_deg : ndarray
+        The prediction alone (gyro heading, continuous, degrees).
+    heading_deg : ndarray
+        Fused heading, continuous (degrees); ``wrap360`` for display.
+    compass_deg : ndarray
+        The compass heading held at each sample (degrees, as given).
+    east_m, north_m : ndarray
+        Fused position (m) on the walk's local plane, before any smoothing.
+    heading_updates, position_updates : ndarray of int
+        Sample indices where each update happened.
+    params : dict
+    """
+
+    t: np.ndarray
+    heading_gyro_deg: np.ndarray
+    heading_deg: np.ndarray
+    compass_deg: np.ndarray
+    east_m: np.ndarray
+    north_m: np.ndarray
+    heading_updates: np.ndarray
+    position_updates: np.ndarray
+    params: dict = field(default_factory=dict)
+
+    def track(self, label: str = "thesis fusion", origin=None) -> Track:
+        return Track(self.t, self.east_m, self.north_m, label, origin)
+
+
+def thesis_fusion(t_s, gyro_heading_deg, speed_mps, compass_deg, gps_t_s=None, gps_east_m=None,
+                  gps_north_m=None, *, alpha_theta: float = THESIS_ALPHA_THETA,
+                  alpha_p: float = THESIS_ALPHA_P, heading_every: int = THESIS_HEADING_EVERY,
+                  position_every: int = THESIS_POSITION_EVERY, wrap: bool = True,
+                  constant_dt: bool = True, start_m=(0.0, 0.0), max_fix_age_s: float = MAX_FIX_AGE_S
+                  ) -> ThesisFusion:
+    """The thesis' fusion, eq. 6.2.1, 6.2.2 and 6.2.4, at the program's rates.
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (n,)
+        Gyro sample times (s).
+    gyro_heading_deg : ndarray, shape (n,)
+        Heading from the gyro alone (degrees clockwise from north): the prediction follows its
+        sample-to-sample increments (``dt * hdot``). With ``wrap=True`` it is unwrapped first; with
+        ``wrap=False`` it is used as given (a wrapped input's 360-degree jumps included).
+    speed_mps : ndarray, shape (n,)
+        Speed at each sample (m/s): the thesis' step speed or the GPS speed, held; NaN = 0.
+    compass_deg : ndarray, shape (n,)
+        Compass heading at each sample (degrees, [0, 360) as logged); NaN = no update.
+    gps_t_s, gps_east_m, gps_north_m : ndarray, shape (m,), optional
+        GPS fixes (s, m on the walk's plane). At every ``position_every``-th sample the last fix is
+        used if it is at most ``max_fix_age_s`` old.
+    alpha_theta, alpha_p : float
+        Compass and GPS weights (the thesis: 0.8 and 0.8).
+    heading_every, position_every : int
+        Update periods in samples (the program: 2 and 100).
+    wrap : bool
+        True: headings handled on the circle (gyro heading unwrapped, compass-minus-prediction
+        unwrapped). False: the thesis' raw-degree arithmetic.
+    constant_dt : bool
+        True: ``dt`` = the first sample interval for every sample, as the program; False: real intervals.
+    start_m : (float, float)
+        Starting (east, north) in metres.
+
+    Returns
+    -------
+    ThesisFusion
+    """
+    t = np.asarray(t_s, dtype=float)
+    # Handled: the gyro heading made continuous. Not handled (the thesis): taken as given, so a
+    # wrapped yaw's 360-degree jumps enter the prediction.
+    g = unwrap_deg(gyro_heading_deg) if wrap else np.asarray(gyro_heading_deg, dtype=float)
+    c = np.asarray(compass_deg, dtype=float)
+    h, upd = thesis_heading(g, c, alpha_theta, heading_every, wrap)
+    east, north, pidx = thesis_position(t, h, speed_mps, gps_t_s, gps_east_m, gps_north_m, alpha_p=alpha_p,
+                                        position_every=position_every, constant_dt=constant_dt,
+                                        start_m=start_m, max_fix_age_s=max_fix_age_s)
+    return ThesisFusion(t, g, h, c, east, north, upd, pidx,
+                        dict(alpha_theta=alpha_theta, alpha_p=alpha_p, heading_every=heading_every,
+                             position_every=position_every, wrap=wrap, constant_dt=constant_dt))
+
+
+def thesis_heading(gyro_heading_deg, compass_deg, alpha_theta: float = THESIS_ALPHA_THETA,
+                   heading_every: int = THESIS_HEADING_EVERY, wrap: bool = True):
+    """Eq. 6.2.1 (heading row) and 6.2.2: the fused heading (degrees, continuous) and update indices.
+
+    The fused heading is the gyro heading plus a correction ``delta`` that changes only at updates,
+    ``delta_j = (1 - a) delta_(j-1) + a (compass_j - gyro_j)``: a first-order recursion, run by
+    ``lfilter`` over the update samples. ``wrap=True`` unwraps ``compass - gyro`` (averaging on the
+    circle); ``wrap=False`` averages raw degrees as the thesis did.
+
+    Parameters
+    ----------
+    gyro_heading_deg : ndarray, shape (n,)
+        Continuous gyro heading (degrees).
+    compass_deg : ndarray, shape (n,)
+        Compass at each sample (degrees), NaN = no update.
+    """
+    g = np.asarray(gyro_heading_deg, dtype=float)
+    c = np.asarray(compass_deg, dtype=float)
+    n = len(g)
+    upd = np.arange(heading_every, n, heading_every) if heading_every > 0 else np.zeros(0, int)
+    upd = upd[np.isfinite(c[upd])]
+    r = c[upd] - g[upd]
+    if wrap:
+        r = unwrap_deg(wrap180(r))
+    delta = signal.lfilter([alpha_theta], [1.0, -(1.0 - alpha_theta)], r) if len(r) else r
+    return g + _hold_corrections(n, upd, delta), upd
+
+
+def thesis_position(t_s, heading_deg, speed_mps, gps_t_s=None, gps_east_m=None, gps_north_m=None, *,
+                    alpha_p: float = THESIS_ALPHA_P, position_every: int = THESIS_POSITION_EVERY,
+                    constant_dt: bool = True, start_m=(0.0, 0.0), max_fix_age_s: float = MAX_FIX_AGE_S):
+    """Eq. 6.2.1 (position rows) and 6.2.4: fused east/north (m) and the position-update indices.
+
+    Parameters as :func:`thesis_fusion`; ``heading_deg`` is the fused heading (degrees).
+    """
+    t = np.asarray(t_s, dtype=float)
+    n = len(t)
+    v = np.nan_to_num(np.asarray(speed_mps, dtype=float), nan=0.0)
+    dt = np.full(n, (t[1] - t[0]) if n > 1 else 0.0) if constant_dt else np.diff(t, prepend=t[0])
+    hr = np.radians(np.asarray(heading_deg, dtype=float))
+    # eq. 6.2.1 moves along the previous sample's heading
+    de = np.cumsum(np.r_[0.0, dt[1:] * v[1:] * np.sin(hr[:-1])])
+    dn = np.cumsum(np.r_[0.0, dt[1:] * v[1:] * np.cos(hr[:-1])])
+    pidx = np.zeros(0, dtype=int)
+    ee, en = np.zeros(0), np.zeros(0)
+    if gps_t_s is not None and len(gps_t_s) and position_every > 0:
+        cand = np.arange(position_every, n, position_every)
+        ge, age = hold(t[cand], gps_t_s, gps_east_m)
+        gn, _ = hold(t[cand], gps_t_s, gps_north_m)
+        ok = (age <= max_fix_age_s) & np.isfinite(ge) & np.isfinite(gn)
+        pidx = cand[ok]
+        if len(pidx):
+            b, a = [alpha_p], [1.0, -(1.0 - alpha_p)]
+            ee = signal.lfilter(b, a, ge[ok] - start_m[0] - de[pidx])
+            en = signal.lfilter(b, a, gn[ok] - start_m[1] - dn[pidx])
+    return (start_m[0] + de + _hold_corrections(n, pidx, ee), start_m[1] + dn + _hold_corrections(n, pidx, en), pidx)
+
+
+def thesis_smoothing(east_m, north_m, t_s, gps_t_s=None, gps_east_m=None, gps_north_m=None, *,
+                     passes: int = 15, alpha: float = 0.8, gps_weight: float = 0.7,
+                     max_fix_age_s: float = MAX_FIX_AGE_S):
+    """The program's post-smoothing of the fused track (figure 6.3.2's red line).
+
+    First ``passes`` passes of ``x_i = alpha x_i + (1 - alpha) x_(i-1)`` (the program's neighbour
+    average, :func:`walktraj.filters.thesis_program_filter`), then one pass of
+    ``y_i = (1 - gps_weight) y_i + gps_weight gps_(i-1)`` with the last GPS fix held at the previous
+    sample (skipped where that fix is older than ``max_fix_age_s``). The second step pulls the track
+    70 % of the way onto the GPS: the "fused" red line is mostly GPS.
+
+    Returns
+    -------
+    east_m, north_m : ndarray
+    """
+    from .filters import thesis_program_filter
+
+    e = thesis_program_filter(np.asarray(east_m, dtype=float), alpha, passes)
+    n = thesis_program_filter(np.asarray(north_m, dtype=float), alpha, passes)
+    if gps_t_s is None or not len(gps_t_s) or gps_weight <= 0:
+        return e, n
+    t = np.asarray(t_s, dtype=float)
+    tprev = np.r_[t[0], t[:-1]]
+    ge, age = hold(tprev, gps_t_s, gps_east_m)
+    gn, _ = hold(tprev, gps_t_s, gps_north_m)
+    ok = (age <= max_fix_age_s) & np.isfinite(ge)
+    e = np.where(ok, (1 - gps_weight) * e + gps_weight * np.nan_to_num(ge), e)
+    n = np.where(ok, (1 - gps_weight) * n + gps_weight * np.nan_to_num(gn), n)
+    return e, n
+
+
+def thesis_latitude_offset_deg(n_samples: int) -> np.ndarray:
+    """The program's unexplained latitude offsets, ``-0.000008 - (i - 1) / 30000000`` degrees, i = 1..n."""
+    i = np.arange(1, n_samples + 1)
+    return -0.000008 - (i - 1) / 30_000_000.0
+
+
+def to_latlon_thesis(plane: LocalPlane, east_m, north_m):
+    """Metres to degrees as the thesis: eq. 6.2.3 on the sphere (R = 6370.8 km), from the origin.
+
+    Each point's distance ``hypot(e, n)`` and bearing ``atan2(e, n)`` from the plane's origin go
+    into the destination-point formula.
+    """
+    e = np.asarray(east_m, dtype=float)
+    n = np.asarray(north_m, dtype=float)
+    return destination_spherical(plane.lat0, plane.lon0, np.degrees(np.arctan2(e, n)), np.hypot(e, n))
+
+
+def to_latlon_exact(plane: LocalPlane, east_m, north_m):
+    """Metres to degrees on WGS84 with geographiclib's exact ``Direct`` from the origin (per point)."""
+    e = np.asarray(east_m, dtype=float)
+    n = np.asarray(north_m, dtype=float)
+    return destination_geodesic(plane.lat0, plane.lon0, np.degrees(np.arctan2(e, n)), np.hypot(e, n))
+
+
+# --------------------------------------------------------------------------------------------
+# The EKF
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class EKFNoise:
+    """Noise model of :func:`ekf` (standard deviations), each with its reason.
+
+    Attributes
+    ----------
+    heading_rw_deg_sqrt_s : float
+        Heading random walk (deg/sqrt(s)): gyro noise plus the hand's yaw sway relative to the path.
+    turn_scale_frac : float
+        Gyro scale error (fraction of each turn).
+    bias_rw_rad_s_sqrt_s : float
+        Gyro bias random walk (rad/s/sqrt(s)): MEMS bias instability, slow.
+    step_frac : float
+        One step's length error (fraction), step-to-step variation around the model.
+    scale_rw_per_sqrt_s : float
+        Drift of the step-length scale (1/sqrt(s)): pace changes slowly.
+    pos_rw_m_sqrt_s : float
+        Unmodelled motion (m/sqrt(s)), e.g. side steps.
+    compass_deg : float
+        Compass heading error (deg) in an undisturbed field: calibration residual plus hand sway.
+    gps_floor_m : float
+        Smallest per-axis GPS sigma (m) whatever the platform reports.
+    init_bias_rad_s, init_scale : float
+        Initial spread of the bias (after the calibration log or stillness) and the step scale.
+    """
+
+    heading_rw_deg_sqrt_s: float = 0.5
+    turn_scale_frac: float = 0.02
+    bias_rw_rad_s_sqrt_s: float = 2e-5
+    step_frac: float = 0.10
+    scale_rw_per_sqrt_s: float = 0.002
+    pos_rw_m_sqrt_s: float = 0.05
+    compass_deg: float = 12.0
+    gps_floor_m: float = 1.5
+    init_bias_rad_s: float = 0.003
+    init_scale: float = 0.15
+
+
+@dataclass
+class EKFInputs:
+    """Everything the EKF consumes, on its event grid.
+
+    Attributes
+    ----------
+    t : ndarray, shape (k,)
+        Event times (s), increasing: steps, GPS fixes, compass samples (1 Hz).
+    d_m : ndarray, shape (k,)
+        Walked distance (m) from the previous event (step model, before the scale state).
+    dh_rad : ndarray, shape (k,)
+        Gyro heading change (rad, clockwise) from the previous event, bias not removed.
+    gps_e, gps_n, gps_sd : ndarray, shape (k,)
+        GPS fix at the event (m, m, per-axis sigma m), NaN where none.
+    gps_withheld : ndarray of bool
+        A fix exists at this event but is withheld (outage); still an event, for evaluation.
+    compass_rad : ndarray, shape (k,)
+        Compass heading (rad clockwise from true north), NaN where none / disturbed.
+    h0_rad, h0_sd_rad : float
+        Initial heading and its spread.
+    e0, n0 : float
+        Initial position (m).
+    """
+
+    t: np.ndarray
+    d_m: np.ndarray
+    dh_rad: np.ndarray
+    gps_e: np.ndarray
+    gps_n: np.ndarray
+    gps_sd: np.ndarray
+    gps_withheld: np.ndarray
+    compass_rad: np.ndarray
+    h0_rad: float
+    h0_sd_rad: float
+    e0: float = 0.0
+    n0: float = 0.0
+
+
+@dataclass
+class EKFResult:
+    """Output of :func:`ekf`, one row per event.
+
+    Attributes
+    ----------
+    t : ndarray, shape (k,)
+    x : ndarray, shape (k, 5)
+        State after each event: east (m), north (m), heading (rad), gyro bias (rad/s), step scale.
+    P_diag : ndarray, shape (k, 5)
+        Variances of the state.
+    gps_used, gps_rejected, compass_used, compass_rejected : int
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    P_diag: np.ndarray
+    gps_used: int
+    gps_rejected: int
+    compass_used: int
+    compass_rejected: int
+    P_last: np.ndarray | None = None
+    P_all: np.ndarray | None = None
+
+    @property
+    def heading_deg(self) -> np.ndarray:
+        return wrap360(np.degrees(self.x[:, 2]))
+
+    def track(self, label: str = "EKF", origin=None) -> Track:
+        return Track(self.t, self.x[:, 0], self.x[:, 1], label, origin)
+
+
+def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_stop: int | None = None,
+        x0=None, P0=None, keep_cov: bool = False) -> EKFResult:
+    """Run the EKF over events ``i_start..i_stop-1`` (a Python loop at event rate, small matrices).
+
+    Parameters
+    ----------
+    inp : EKFInputs
+    noise : EKFNoise, optional
+    i_start, i_stop : int
+        Event range; with ``x0``/``P0`` the run resumes from a stored state (the filter is causal,
+        so an outage evaluation only re-runs the outage itself).
+    x0 : ndarray, shape (5,), optional
+        State just before event ``i_start``; default from ``inp`` (h0, e0, n0, bias 0, scale 1).
+    P0 : ndarray, shape (5, 5), optional
+    keep_cov : bool
+        Keep the full covariance after every event (``P_all``), to resume from any event.
+
+    Returns
+    -------
+    EKFResult
+    """
+    q = noise or EKFNoise()
+    k_end = len(inp.t) if i_stop is None else i_stop
+    if x0 is None:
+        x = np.array([inp.e0, inp.n0, inp.h0_rad, 0.0, 1.0])
+        gps0 = np.nanmax(inp.gps_sd) if np.isfinite(inp.gps_sd).any() else 10.0
+        P = np.diag([gps0 ** 2 if np.isfinite(inp.gps_e).any() else 0.0,
+                     gps0 ** 2 if np.isfinite(inp.gps_e).any() else 0.0,
+                     inp.h0_sd_rad ** 2, q.init_bias_rad_s ** 2, q.init_scale ** 2])
+    else:
+        x = np.array(x0, dtype=float)
+        P = np.array(P0, dtype=float)
+    n_out = max(k_end - i_start, 0)
+    X = np.empty((n_out, 5))
+    PD = np.empty((n_out, 5))
+    PA = np.empty((n_out, 5, 5)) if keep_cov else None
+    used = rej = cused = crej = 0
+    q_h = np.radians(q.heading_rw_deg_sqrt_s) ** 2
+    q_b = q.bias_rw_rad_s_sqrt_s ** 2
+    q_s = q.scale_rw_per_sqrt_s ** 2
+    q_p = q.pos_rw_m_sqrt_s ** 2
+    r_c = np.radians(q.compass_deg) ** 2
+    I5 = np.eye(5)
+    t_prev = inp.t[i_start - 1] if i_start > 0 else inp.t[0]
+    for k in range(i_start, k_end):
+        dt = inp.t[k] - t_prev
+        t_prev = inp.t[k]
+        d = inp.d_m[k]
+        dh = inp.dh_rad[k]
+        # --- predict
+        e, nn, h, b, s = x
+        dth = dh - b * dt
+        hm = h + 0.5 * dth
+        sh, ch = np.sin(hm), np.cos(hm)
+        x = np.array([e + s * d * sh, nn + s * d * ch, h + dth, b, s])
+        F = I5.copy()
+        F[0, 2] = s * d * ch
+        F[0, 3] = -0.5 * dt * s * d * ch
+        F[0, 4] = d * sh
+        F[1, 2] = -s * d * sh
+        F[1, 3] = 0.5 * dt * s * d * sh
+        F[1, 4] = d * ch
+        F[2, 3] = -dt
+        var_d = (q.step_frac * d) ** 2
+        Q = np.zeros((5, 5))
+        Q[0, 0] = var_d * sh * sh + q_p * dt
+        Q[1, 1] = var_d * ch * ch + q_p * dt
+        Q[0, 1] = Q[1, 0] = var_d * sh * ch
+        Q[2, 2] = q_h * dt + (q.turn_scale_frac * dh) ** 2
+        Q[3, 3] = q_b * dt
+        Q[4, 4] = q_s * dt
+        P = F @ P @ F.T + Q
+        # --- GPS update
+        if np.isfinite(inp.gps_e[k]) and not inp.gps_withheld[k]:
+            y = np.array([inp.gps_e[k] - x[0], inp.gps_n[k] - x[1]])
+            S = P[:2, :2] + np.eye(2) * max(inp.gps_sd[k], q.gps_floor_m) ** 2
+            Si = np.linalg.inv(S)
+            if y @ Si @ y <= GATE_GPS:
+                K = P[:, :2] @ Si
+                x = x + K @ y
+                P = (I5 - K[:, :2] @ np.eye(2, 5)) @ P
+                used += 1
+            else:
+                rej += 1
+        # --- compass update
+        if np.isfinite(inp.compass_rad[k]):
+            y = float(wrap180(np.degrees(inp.compass_rad[k] - x[2])) * np.pi / 180.0)
+            S = P[2, 2] + r_c
+            if y * y / S <= GATE_COMPASS:
+                K = P[:, 2] / S
+                x = x + K * y
+                P = P - np.outer(K, P[2, :])
+                cused += 1
+            else:
+                crej += 1
+        P = 0.5 * (P + P.T)
+        X[k - i_start] = x
+        PD[k - i_start] = np.diag(P)
+        if keep_cov:
+            PA[k - i_start] = P
+    return EKFResult(inp.t[i_start:k_end], X, PD, used, rej, cused, crej, P, PA)
+
+
+# --------------------------------------------------------------------------------------------
+# From a walk to the inputs
+# --------------------------------------------------------------------------------------------
+
+def step_distance_at(t_query, step_times_s, step_lengths_m, step_intervals_s=None):
+    """Cumulative walked distance (m) at times ``t_query``: each step's length accrues linearly over
+    the step (from ``t_k - interval_k`` to ``t_k``), nothing between walking bouts.
+
+    Parameters
+    ----------
+    t_query : ndarray (s)
+    step_times_s : ndarray, shape (n,)
+        Step times (s), increasing.
+    step_lengths_m : ndarray, shape (n,)
+        Step lengths (m).
+    step_intervals_s : ndarray, shape (n,), optional
+        Duration of each step (s); default the gap to the previous step (the first: the median gap).
+    """
+    ts = np.asarray(step_times_s, dtype=float)
+    L = np.broadcast_to(np.asarray(step_lengths_m, dtype=float), ts.shape)
+    if len(ts) == 0:
+        return np.zeros(np.shape(t_query))
+    if step_intervals_s is None:
+        gaps = np.diff(ts)
+        med = float(np.median(gaps)) if len(gaps) else 0.5
+        step_intervals_s = np.r_[med, np.minimum(gaps, 2 * med)]
+    iv = np.asarray(step_intervals_s, dtype=float)
+    start = np.maximum(ts - iv, np.r_[-np.inf, ts[:-1]])
+    start = np.minimum(start, ts - 1e-6)
+    cum = np.cumsum(L)
+    knots_t = np.column_stack([start, ts]).ravel()
+    knots_d = np.column_stack([np.r_[0.0, cum[:-1]], cum]).ravel()
+    return np.interp(t_query, knots_t, knots_d, left=0.0, right=cum[-1])
+
+
+def vertical_rate(walk, bias_xyz=None) -> tuple[np.ndarray, np.ndarray]:
+    """Clockwise heading rate (rad/s) from the gyro projected on the vertical, at gyro times.
+
+    ``-w . up`` with ``up`` from the low-passed accelerometer (Chapter 3's
+    :func:`walktraj.magnetometer.gravity_up`): a turn to the right is positive whatever the phone's
+    tilt, and for a level phone this is ``-gz``.
+
+    Returns
+    -------
+    t_s, rate_rad_s : ndarray
+    """
+    from .magnetometer import gravity_up
+
+    g = walk.gyro.xyz - (0.0 if bias_xyz is None else np.asarray(bias_xyz, dtype=float))
+    up = gravity_up(walk.accel.t, walk.accel.xyz, walk.gyro.t)
+    rate = -np.sum(g * up, axis=1)
+    return walk.gyro.t, np.nan_to_num(rate, nan=0.0)
+
+
+def cumulative_heading(t_s, rate_rad_s) -> np.ndarray:
+    """Integral (rad) of a rate (rad/s) from the first sample, trapezoid rule on the real intervals."""
+    from scipy.integrate import cumulative_trapezoid
+
+    return cumulative_trapezoid(np.asarray(rate_rad_s, dtype=float), np.asarray(t_s, dtype=float), initial=0.0)
+
+
+def gyro_bias(walk, gyro_calibration=None) -> tuple[np.ndarray, str]:
+    """Gyro bias (rad/s, 3 axes) and where it came from: the still calibration log's mean, else the
+    walk's own still periods, else zero."""
+    from .attitude import gyro_bias_from_stillness, thesis_gyro_bias
+
+    if gyro_calibration is not None and gyro_calibration.gyro is not None and len(gyro_calibration.gyro):
+        return thesis_gyro_bias(gyro_calibration.gyro.xyz), "mean of the still calibration log"
+    try:
+        sb = gyro_bias_from_stillness(walk)
+        if sb.n_samples and np.all(np.isfinite(sb.bias_rad_s)):
+            return np.asarray(sb.bias_rad_s), f"still periods inside the walk ({sb.n_samples} samples)"
+    except Exception:  # noqa: BLE001 - stillness search needs accel+gyro; fall back to zero, reported
+        pass
+    return np.zeros(3), "none found: zero (the EKF estimates the residual)"
+
+
+def initial_heading(walk, compass=None) -> tuple[float, float, str]:
+    """Initial heading (degrees), its spread (degrees) and its source.
+
+    The circular mean of the first 3 s of undisturbed compass; else the phone's own true heading;
+    else the GPS course once moving; else 0 with a 180-degree spread.
+    """
+    from .angles import circular_mean
+
+    if compass is not None and len(compass.t):
+        sel = (compass.t <= compass.t[0] + 3.0) & ~np.asarray(compass.disturbed) & np.isfinite(compass.true_deg)
+        if sel.any():
+            return circular_mean(compass.true_deg[sel]), 20.0, "own compass, first 3 s"
+    hd = walk.heading
+    if hd is not None and len(hd) and np.isfinite(hd.true_deg).any():
+        i = np.flatnonzero(np.isfinite(hd.true_deg))[0]
+        return float(hd.true_deg[i]), 20.0, "phone's first true heading"
+    gps = walk.gps
+    if gps is not None and len(gps):
+        ok = np.isfinite(gps.course_deg) & (np.nan_to_num(gps.speed_mps) > 0.7)
+        if ok.any():
+            return float(gps.course_deg[np.flatnonzero(ok)[0]]), 30.0, "first GPS course while moving"
+    return 0.0, 180.0, "unknown: 0 with a 180-degree spread"
+
+
+def good_gps(walk, max_median_acc_m: float = 10.0, min_fixes: int = 60, min_rate_hz: float = 0.5) -> bool:
+    """Whether a walk's GPS is good enough to evaluate against: at least ``min_fixes`` fixes at
+    ``min_rate_hz`` or more, median reported accuracy at most ``max_median_acc_m``."""
+    g = walk.gps
+    if g is None or len(g) < min_fixes:
+        return False
+    acc = np.asarray(g.h_acc_m, dtype=float)
+    med = float(np.nanmedian(acc)) if np.isfinite(acc).any() else np.inf
+    return bool(med <= max_median_acc_m and g.rate_hz >= min_rate_hz)
+
+
+@dataclass
+class WalkSources:
+    """The prepared sensor sources of one walk, shared by every method (computed once).
+
+    Attributes
+    ----------
+    plane : LocalPlane or None
+        The walk's local plane (origin: first GPS fix), None without GPS.
+    gps_t, gps_e, gps_n, gps_acc : ndarray
+        All GPS fixes on the plane (s, m, m, m).
+    steps, step_lengths_m : StepResult, ndarray
+        Chapter 4's default detector and Weinberg lengths (own sensors).
+    thesis_steps : StepResult or None
+        The thesis' detector (for the thesis' step speed).
+    t_gyro, rate, cum_h : ndarray
+        Gyro times (s), clockwise vertical rate (rad/s, bias removed), its integral (rad).
+    bias_xyz, bias_source
+    compass : CompassHeading or None
+        Chapter 3's default compass (true north).
+    thesis_compass : CompassHeading or None
+        Chapter 3's thesis-method compass.
+    h0_deg, h0_sd_deg, h0_source
+    notes : list of str
+    """
+
+    walk: object
+    plane: LocalPlane | None
+    gps_t: np.ndarray
+    gps_e: np.ndarray
+    gps_n: np.ndarray
+    gps_acc: np.ndarray
+    steps: object
+    step_lengths_m: np.ndarray
+    thesis_steps: object
+    t_gyro: np.ndarray
+    rate: np.ndarray
+    cum_h: np.ndarray
+    bias_xyz: np.ndarray
+    bias_source: str
+    compass: object
+    thesis_compass: object
+    h0_deg: float
+    h0_sd_deg: float
+    h0_source: str
+    gyro_calibration: object = None
+    notes: list = field(default_factory=list)
+
+
+def prepare(walk, gyro_calibration=None, compass_calibration=None) -> WalkSources:
+    """Compute every source the fusion methods need, once per walk (steps, gyro, compasses, GPS)."""
+    from . import magnetometer, steps as st
+
+    if walk.gyro is None or len(walk.gyro) < 2:
+        raise ValueError(f"{walk.source}: the log has no gyroscope stream, so no track can be dead-reckoned")
+    notes = []
+    plane = None
+    g = walk.gps
+    if g is not None and len(g) and np.isfinite(g.lat).any():
+        ok = np.isfinite(g.lat) & np.isfinite(g.lon)
+        plane = LocalPlane.at_first_valid(g.lat, g.lon)
+        gt = np.asarray(g.t, dtype=float)[ok]
+        ge, gn = plane.to_enu(g.lat[ok], g.lon[ok])
+        gacc = np.asarray(g.h_acc_m, dtype=float)[ok]
+    else:
+        gt = ge = gn = gacc = np.zeros(0)
+        notes.append("no GPS fix: the track is on a local frame with an arbitrary origin")
+    res = st.detect_steps(walk, "default")
+    lengths = st.step_lengths(walk, res, model="weinberg") if res.count else np.zeros(0)
+    try:
+        tres = st.detect_steps(walk, "thesis")
+    except Exception as e:  # noqa: BLE001 - reported, the thesis' speed then falls back
+        tres = None
+        notes.append(f"thesis step detector failed: {e}")
+    bias, bias_src = gyro_bias(walk, gyro_calibration)
+    tg, rate = vertical_rate(walk, bias)
+    cum = cumulative_heading(tg, rate)
+    comp = tcomp = None
+    if walk.mag is not None and len(walk.mag) >= 10:
+        try:
+            comp = magnetometer.compass_heading(walk, compass_calibration, "default")
+        except Exception as e:  # noqa: BLE001
+            notes.append(f"compass (default) failed: {e}")
+        try:
+            tcomp = magnetometer.compass_heading(walk, compass_calibration, "thesis")
+        except Exception as e:  # noqa: BLE001
+            notes.append(f"compass (thesis) failed: {e}")
+    else:
+        notes.append("no magnetometer: no compass updates")
+    h0, h0sd, h0src = initial_heading(walk, comp)
+    return WalkSources(walk, plane, gt, ge, gn, gacc, res, lengths, tres, tg, rate, cum, bias, bias_src,
+                       comp, tcomp, h0, h0sd, h0src, gyro_calibration, notes)
+
+
+def ekf_inputs(src: WalkSources, gps_keep=None, compass_rate_hz: float = 1.0) -> EKFInputs:
+    """The EKF's event grid for a walk: steps, GPS fixes (withheld ones included as events), and the
+    compass every ``1 / compass_rate_hz`` s (circular mean over that second, dropped if any sample in
+    it is flagged disturbed)."""
+    ts = src.steps.times_s if src.steps is not None else np.zeros(0)
+    t0, t1 = float(src.t_gyro[0]), float(src.t_gyro[-1])
+    comp = src.compass
+    tc = np.zeros(0)
+    c_rad = np.zeros(0)
+    if comp is not None and len(comp.t):
+        tc = np.arange(max(t0, float(comp.t[0])) + 1.0 / compass_rate_hz, min(t1, float(comp.t[-1])), 1.0 / compass_rate_hz)
+        # circular mean of the samples in each bin
+        bins = np.searchsorted(tc, comp.t, side="left")
+        r = np.radians(np.asarray(comp.true_deg, dtype=float))
+        okc = np.isfinite(r)
+        nb = len(tc)
+        inb = okc & (bins < nb) & (comp.t >= tc[0] - 1.0 / compass_rate_hz)
+        S = np.bincount(bins[inb], weights=np.sin(r[inb]), minlength=nb)
+        C = np.bincount(bins[inb], weights=np.cos(r[inb]), minlength=nb)
+        cnt = np.bincount(bins[inb], minlength=nb)
+        dist = np.bincount(bins[inb], weights=np.asarray(comp.disturbed, dtype=float)[inb], minlength=nb)
+        c_rad = np.where((cnt > 0) & (dist == 0), np.arctan2(S, C), np.nan)
+    gt = src.gps_t
+    keep = np.ones(len(gt), dtype=bool) if gps_keep is None else np.asarray(gps_keep, dtype=bool)
+    sel_g = (gt >= t0) & (gt <= t1)
+    t_all = np.concatenate([ts[(ts > t0) & (ts <= t1)], gt[sel_g], tc])
+    kind = np.concatenate([np.zeros(int(((ts > t0) & (ts <= t1)).sum()), int), np.ones(int(sel_g.sum()), int),
+                           np.full(len(tc), 2)])
+    ref = np.concatenate([np.zeros(int(((ts > t0) & (ts <= t1)).sum()), int), np.flatnonzero(sel_g),
+                          np.arange(len(tc))])
+    order = np.argsort(t_all, kind="stable")
+    t_all, kind, ref = t_all[order], kind[order], ref[order]
+    t_ev = np.r_[t0, t_all]
+    D = step_distance_at(t_ev, ts, src.step_lengths_m,
+                         getattr(src.steps, "intervals_s", None) if src.steps is not None and src.steps.count else None)
+    H = np.interp(t_ev, src.t_gyro, src.cum_h)
+    k = len(t_ev)
+    ge = np.full(k, np.nan)
+    gn = np.full(k, np.nan)
+    gsd = np.full(k, np.nan)
+    wh = np.zeros(k, dtype=bool)
+    cr = np.full(k, np.nan)
+    isg = np.flatnonzero(kind == 1) + 1
+    gi = ref[kind == 1]
+    ge[isg], gn[isg] = src.gps_e[gi], src.gps_n[gi]
+    acc = src.gps_acc[gi]
+    gsd[isg] = np.where(np.isfinite(acc), acc, 10.0) / ACC68_PER_SIGMA
+    wh[isg] = ~keep[gi]
+    isc = np.flatnonzero(kind == 2) + 1
+    cr[isc] = c_rad[ref[kind == 2]]
+    # start where the first kept GPS fix is, if there is one at the very start, else at (0, 0)
+    e0 = n0 = 0.0
+    return EKFInputs(t_ev, np.r_[0.0, np.diff(D)], np.r_[0.0, np.diff(H)], ge, gn, gsd, wh, cr,
+                     float(np.radians(src.h0_deg)), float(np.radians(src.h0_sd_deg)), e0, n0)
+
+
+# --------------------------------------------------------------------------------------------
+# Methods on a walk
+# --------------------------------------------------------------------------------------------
+
+def gyro_heading_deg(src: WalkSources) -> np.ndarray:
+    """Gyro-only heading (degrees, continuous) at gyro times, started at the initial heading."""
+    return src.h0_deg + np.degrees(src.cum_h)
+
+
+def pdr_track(src: WalkSources) -> Track:
+    """Gyro-only dead reckoning: Chapter 4's steps and Weinberg lengths along the gyro heading."""
+    from .pdr import dead_reckon_steps
+
+    if src.steps is None or not src.steps.count:
+        return Track(src.t_gyro[:1], np.zeros(1), np.zeros(1), "gyro dead reckoning",
+                     (src.plane.lat0, src.plane.lon0) if src.plane else None)
+    tr = dead_reckon_steps(src.steps.times_s, src.step_lengths_m, src.t_gyro, wrap360(gyro_heading_deg(src)),
+                           label="gyro dead reckoning")
+    return replace(tr, origin=(src.plane.lat0, src.plane.lon0) if src.plane else None)
+
+
+@dataclass
+class ThesisConfig:
+    """Which sources the thesis' fusion uses.
+
+    Attributes
+    ----------
+    speed : {"gps", "steps"}
+        The program's speed mode 2 (GPS ``locationSpeed``) or its step speed (0.7 m / gap).
+    heading : {"phone", "own"}
+        The phone's own ``locationTrueHeading`` (the final run) or Chapter 3's thesis compass.
+    magic : bool
+        The program's +0.0085 rad/s on the gyro z.
+    """
+
+    speed: str = "gps"
+    heading: str = "phone"
+    magic: bool = True
+
+    @property
+    def label(self) -> str:
+        return (f"thesis fusion ({'GPS speed' if self.speed == 'gps' else 'step speed'}, "
+                f"{'phone heading' if self.heading == 'phone' else 'own compass'})")
+
+
+#: The thesis' final run and its own-sensors counterpart.
+THESIS_FINAL = ThesisConfig("gps", "phone", True)
+THESIS_OWN = ThesisConfig("steps", "own", True)
+
+
+def thesis_inputs(src: WalkSources, config: ThesisConfig = THESIS_FINAL, gps_keep=None) -> dict:
+    """Arrays for :func:`thesis_fusion` from a walk, with the chosen sources (falling back, noted).
+
+    Returns
+    -------
+    dict with t_s, gyro_heading_deg, speed_mps, compass_deg, gps_t_s, gps_east_m, gps_north_m,
+    and "notes" (list of str, the fallbacks taken).
+    """
+    from .attitude import thesis_gyro_bias, thesis_yaw
+    from .pdr import speed_at
+    from .steps import step_speed
+
+    walk = src.walk
+    notes = []
+    t = walk.gyro.t
+    hd = walk.heading
+    phone_h0 = None
+    if hd is not None and len(hd) and np.isfinite(hd.true_deg).any():
+        phone_h0 = float(hd.true_deg[np.flatnonzero(np.isfinite(hd.true_deg))[0]])
+    h0 = phone_h0 if phone_h0 is not None else src.h0_deg
+    if phone_h0 is None:
+        notes.append(f"no phone heading: initial heading from {src.h0_source}")
+    if src.gyro_calibration is not None and src.gyro_calibration.gyro is not None:
+        bz = float(thesis_gyro_bias(src.gyro_calibration.gyro.xyz)[2])
+    else:
+        bz = float(src.bias_xyz[2])
+        notes.append(f"no gyro calibration log: bias from {src.bias_source}")
+    ty = thesis_yaw(t, np.nan_to_num(walk.gyro.z), bz, magic=0.0085 if config.magic else 0.0,
+                    initial_true_heading_deg=h0)
+    gps_t = src.gps_t
+    keep = np.ones(len(gps_t), dtype=bool) if gps_keep is None else np.asarray(gps_keep, dtype=bool)
+    speed = None
+    if config.speed == "gps" and walk.gps is not None and np.isfinite(walk.gps.speed_mps).any():
+        ok = np.isfinite(walk.gps.speed_mps) & np.isin(walk.gps.t, gps_t[keep])
+        # SensorLog repeats the last fix: a withheld fix's speed is not seen, the last one is held
+        speed, _ = hold(t, walk.gps.t[ok], walk.gps.speed_mps[ok])
+        speed = np.nan_to_num(speed)
+    if speed is None:
+        if config.speed == "gps":
+            notes.append("no GPS speed: step speed used")
+        ts = src.thesis_steps if src.thesis_steps is not None and src.thesis_steps.count else src.steps
+        if ts is not None and ts.count:
+            speed = speed_at(t, ts.times_s, step_speed(ts, THESIS_STEP_M))
+        else:
+            speed = np.zeros(len(t))
+            notes.append("no steps: speed 0")
+    comp = None
+    if config.heading == "phone" and hd is not None and np.isfinite(hd.true_deg).any():
+        ok = np.isfinite(hd.true_deg)
+        comp, _ = hold(t, hd.t[ok], hd.true_deg[ok])
+    if comp is None:
+        if config.heading == "phone":
+            notes.append("no phone heading: own thesis compass used")
+        c = src.thesis_compass if src.thesis_compass is not None else src.compass
+        if c is not None:
+            comp, _ = hold(t, c.t, c.true_deg)
+        else:
+            comp = np.full(len(t), np.nan)
+            notes.append("no compass: gyro heading only")
+    return dict(t_s=t, gyro_heading_deg=ty.heading_raw_deg, speed_mps=speed, compass_deg=comp,
+                gps_t_s=gps_t[keep], gps_east_m=src.gps_e[keep], gps_north_m=src.gps_n[keep], notes=notes)
+
+
+def run_thesis(src: WalkSources, config: ThesisConfig = THESIS_FINAL, gps_keep=None, **kw) -> ThesisFusion:
+    """:func:`thesis_fusion` on a prepared walk (keyword arguments go to :func:`thesis_fusion`)."""
+    d = thesis_inputs(src, config, gps_keep)
+    notes = d.pop("notes")
+    r = thesis_fusion(**d, **kw)
+    r.params["notes"] = notes
+    r.params["config"] = config.label
+    return r
+
+
+def run_ekf(src: WalkSources, gps_keep=None, noise: EKFNoise | None = None) -> EKFResult:
+    """:func:`ekf` on a prepared walk."""
+    return ekf(ekf_inputs(src, gps_keep), noise)
+
+
+# --------------------------------------------------------------------------------------------
+# The entry point for the CLI and the pipeline
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class TrackResult:
+    """One walk's track by one method.
+
+    Attributes
+    ----------
+    track : Track
+        East/north (m) on the walk's local plane; ``origin`` is the plane's (lat, lon), or None
+        without GPS.
+    lat, lon : ndarray or None
+        The track in degrees (the local plane's exact inverse), None without GPS.
+    distance_m : float
+        Path length (m).
+    method : str
+    details : dict
+        Sources used, fallbacks, update counts.
+    """
+
+    track: Track
+    lat: np.ndarray | None
+    lon: np.ndarray | None
+    distance_m: float
+    method: str
+    details: dict = field(default_factory=dict)
+
+
+def run_track(walk, method: str = "ekf", gyro_calibration=None, compass_calibration=None,
+              gps_outages=(), sources: WalkSources | None = None) -> TrackResult:
+    """A walk's track by ``method``: "pdr" (gyro dead reckoning), "thesis" (the thesis' final run:
+    GPS speed, phone heading, 0.8/0.8, smoothed as its program did) or "ekf".
+
+    Parameters
+    ----------
+    walk : Walk
+    method : {"pdr", "thesis", "ekf"}
+    gyro_calibration, compass_calibration : Walk, optional
+        The still (set 1) and figure-eight (set 2) logs.
+    gps_outages : sequence of (start_s, end_s)
+        GPS fixes in these spans (s from the log's first sample) are withheld.
+    sources : WalkSources, optional
+        Already prepared sources (:func:`prepare`), to save recomputing them.
+
+    Returns
+    -------
+    TrackResult
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, not {method!r}")
+    src = sources or prepare(walk, gyro_calibration, compass_calibration)
+    keep = gps_mask(src.gps_t, gps_outages)
+    origin = (src.plane.lat0, src.plane.lon0) if src.plane else None
+    details = {"notes": list(src.notes), "gyro_bias_source": src.bias_source,
+               "initial_heading_deg": src.h0_deg, "initial_heading_source": src.h0_source,
+               "steps": int(src.steps.count) if src.steps is not None else 0,
+               "gps_fixes": int(len(src.gps_t)), "gps_withheld": int((~keep).sum()),
+               "gps_outages": [list(map(float, o)) for o in gps_outages]}
+    if method == "pdr":
+        tr = pdr_track(src)
+    elif method == "thesis":
+        r = run_thesis(src, THESIS_FINAL, keep)
+        e, n = thesis_smoothing(r.east_m, r.north_m, r.t, src.gps_t[keep], src.gps_e[keep], src.gps_n[keep])
+        tr = Track(r.t, e, n, "thesis fusion", origin)
+        details.update(heading_updates=int(len(r.heading_updates)), position_updates=int(len(r.position_updates)),
+                       thesis_notes=r.params["notes"], config=r.params["config"])
+    else:
+        r = run_ekf(src, keep)
+        tr = r.track("EKF", origin)
+        details.update(gps_used=r.gps_used, gps_rejected=r.gps_rejected, compass_used=r.compass_used,
+                       compass_rejected=r.compass_rejected,
+                       final_gyro_bias_rad_s=float(r.x[-1, 3]) if len(r.x) else None,
+                       final_step_scale=float(r.x[-1, 4]) if len(r.x) else None)
+    lat = lon = None
+    if src.plane is not None:
+        lat, lon = src.plane.to_latlon(tr.east_m, tr.north_m)
+    return TrackResult(tr, lat, lon, tr.distance_m, method, details)

@@ -1,0 +1,57 @@
+"""``walktraj batch DIR --out DIR [--jobs N]``: every log in a folder, in parallel, with a report."""
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+
+from . import UserError
+from ._options import add_processing_options
+
+
+def register(sub) -> None:
+    p = sub.add_parser("batch", help="process every log in a folder (recursively) in parallel, with a report")
+    p.add_argument("folder", type=Path, help="folder to search: files, zips and per-sensor folders")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR",
+                   help="output folder: one sub-folder per log, plus batch.csv and batch.json")
+    p.add_argument("--jobs", type=int, default=0, metavar="N", help="worker processes (default: all cores)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_processing_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from dataclasses import replace
+
+    from ..pipeline import batch_options, find_logs, process_many, result_dict, results_table
+    from ._options import options_from
+
+    if not args.folder.is_dir():
+        raise UserError(f"{args.folder}: not a folder")
+    if args.jobs < 0:
+        raise UserError("--jobs must be >= 0 (0: all cores)")
+    logs = find_logs(args.folder)
+    if not logs:
+        raise UserError(f"{args.folder}: no log found (looked for .csv, .txt, .tsv, .zip and per-sensor folders)")
+    args.out.mkdir(parents=True, exist_ok=True)
+    base = options_from(args, args.out)
+    opts = batch_options(logs, args.folder, args.out, replace(base, title=None))
+    jobs = args.jobs or os.cpu_count() or 1
+    print(f"walktraj batch: {len(logs)} logs under {args.folder}, {min(jobs, len(logs))} worker(s)", flush=True)
+    results = process_many(logs, opts, jobs=jobs, progress=not args.no_progress)
+    print(results_table(results))
+    failed = [r for r in results if not r.ok]
+    with open(args.out / "batch.csv", "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(["walk_id", "ok", "source", "steps", "track_m", "elapsed_s", "error", "notes"])
+        for r in results:
+            w.writerow([r.walk_id, r.ok, r.source, r.summary.get("steps", {}).get("count", ""),
+                        r.summary.get("track", {}).get("distance_m", ""), r.elapsed_s, r.error, "; ".join(r.notes)])
+    (args.out / "batch.json").write_text(json.dumps([result_dict(r) for r in results], indent=1))
+    print(f"{len(results) - len(failed)} of {len(results)} logs processed, {len(failed)} failed; "
+          f"report: {args.out / 'batch.csv'}")
+    for r in failed:
+        print(f"  FAILED {r.source}: {r.error}")
+    # Bad files are reported, not fatal: the exit status says whether any failed (1) or none (0).
+    return 1 if failed else 0

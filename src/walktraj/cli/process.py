@@ -1,0 +1,60 @@
+"""``walktraj process LOG [options] [--out DIR]``: one log to a map, exports, steps, summary, figures."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from . import UserError
+from ._options import add_processing_options, options_from
+
+
+def register(sub) -> None:
+    p = sub.add_parser("process", help="process one log: map (HTML), GeoJSON, GPX, steps CSV, summary JSON, figures")
+    p.add_argument("log", type=Path, help="log file, zip, or folder of per-sensor CSVs")
+    p.add_argument("--out", type=Path, metavar="DIR",
+                   help="output folder (default out/ID in the current folder)")
+    p.add_argument("--id", dest="walk_id", metavar="ID", help="walk id (default: from the file name)")
+    p.add_argument("--title", help="title on the map (default: the id)")
+    add_processing_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..pipeline import process_log
+    from ..safety import UnsafeInput, child_dir, slugify, validate_id
+
+    if not args.log.exists():
+        raise UserError(f"{args.log}: no such file or folder")
+    wid = args.walk_id or slugify(args.log.stem if args.log.is_file() else args.log.name)
+    try:
+        validate_id(wid)
+        out = args.out if args.out is not None else child_dir(Path("out"), wid)
+    except UnsafeInput as e:
+        raise UserError(str(e)) from None
+    res = process_log(args.log, options_from(args, out, wid, args.title))
+    if not res.ok:
+        raise UserError(res.error)
+    print(summary_text(res))
+    return 0
+
+
+def summary_text(res) -> str:
+    s = res.summary
+    log = s.get("log", {})
+    lines = [f"{res.walk_id}: {res.source}",
+             f"  format {log.get('format')}, {log.get('duration_s', 0):.1f} s, streams: {', '.join(log.get('streams', {}))}"]
+    st = s.get("steps")
+    if st:
+        lines.append(f"  steps: {st['count']} ({st['method']}), mean length {st['mean_length_m']:.2f} m")
+    tr = s.get("track")
+    if tr:
+        lines.append(f"  track ({tr['method']}): {tr['distance_m']:.0f} m; shown {tr['shown_points']} of "
+                     f"{tr['points']} points (trimmed {tr['trim_start_m']:.0f} m / {tr['trim_end_m']:.0f} m)")
+    for n in res.notes:
+        lines.append(f"  skipped {n}")
+    lines.append(f"  wrote {len(res.files)} outputs to {res.out_dir} in {res.elapsed_s:.1f} s:")
+    for k, v in res.files.items():
+        if k == "figures":
+            lines.append(f"    figures: {len(v)} PNG in {Path(res.out_dir) / 'figures'}")
+        else:
+            lines.append(f"    {k}: {Path(v).name}")
+    return "\n".join(lines)

@@ -1,4 +1,10 @@
-"""``walktraj info LOG [--json]``: what a log holds."""
+"""``walktraj info LOG [--json]``: what a log holds (any format :func:`walktraj.load` reads).
+
+Prints the format, device, clock, each stream's count, rate, start, duration and gaps, the step
+counts a log carries, and every repair the reader made. A log that cannot be read exits with
+status 2 and one line naming the file, line or column (``walktraj.cli.main`` turns
+:class:`walktraj.ingest.LogFormatError` into that).
+"""
 from __future__ import annotations
 
 import json
@@ -19,7 +25,7 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(s))
         return 0
-    print(f"{s['source']}\n  format {s['format']} ({s['app']} {s['app_version']}), device {s['device'] or '?'}, "
+    print(f"{s['source']}\n  format {s['format']} ({' '.join(x for x in (s['app'], s['app_version']) if x) or '?'}), device {s['device'] or '?'}, "
           f"platform {s['platform'] or '?'}")
     print(f"  start {s['start_utc'] or 'unknown (no absolute clock)'}, duration {s['duration_s']:.1f} s")
     if s["clock"]:
@@ -27,7 +33,14 @@ def run(args) -> int:
     print(f"  {'stream':<16}{'count':>8}{'rate Hz':>10}{'start s':>10}{'duration s':>12}  gaps")
     for name, st in s["streams"].items():
         rate = f"{st['rate_hz']:.2f}" if st["rate_hz"] is not None else "-"
-        print(f"  {name:<16}{st['count']:>8}{rate:>10}{st['start_s']:>10.2f}{st['duration_s']:>12.1f}  {len(st['gaps'])}")
+        gaps = st["gaps"]
+        shown = ", ".join(f"{a:.1f}-{b:.1f} s" for a, b in gaps[:3]) + (" ..." if len(gaps) > 3 else "")
+        print(f"  {name:<16}{st['count']:>8}{rate:>10}{st['start_s']:>10.2f}{st['duration_s']:>12.1f}  "
+              f"{len(gaps)}{' (' + shown + ')' if gaps else ''}")
+    if walk.pedometer is not None:
+        print(f"  pedometer count: {walk.pedometer.count} steps")
+    if walk.reference_steps is not None:
+        print(f"  reference steps: {walk.reference_steps.count} ({walk.reference_steps.source})")
     if s["repairs"]:
         print("  repairs:")
         for r in walk.repairs:

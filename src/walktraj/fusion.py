@@ -995,3 +995,136 @@ def run_track(walk, method: str = "ekf", gyro_calibration=None, compass_calibrat
     if src.plane is not None:
         lat, lon = src.plane.to_latlon(tr.east_m, tr.north_m)
     return TrackResult(tr, lat, lon, tr.distance_m, method, details)
+
+
+# --------------------------------------------------------------------------------------------
+# GPS outages: withhold the GPS, measure the error at the end against the withheld fix
+# --------------------------------------------------------------------------------------------
+
+#: Outage lengths (s) and spacing of their starts along a walk (s).
+OUTAGE_DURATIONS_S = (30.0, 60.0, 120.0)
+OUTAGE_SPACING_S = 10.0
+#: No outage starts in the first ``OUTAGE_MARGIN_S`` of GPS (the filters are still converging).
+OUTAGE_MARGIN_S = 20.0
+
+
+def outage_windows(gps_t, duration_s: float, spacing_s: float = OUTAGE_SPACING_S,
+                   margin_s: float = OUTAGE_MARGIN_S) -> list[tuple[float, float]]:
+    """Outage spans ``(a, a + duration_s]``, ``a`` every ``spacing_s`` from ``margin_s`` after the first
+    fix, ending before the last fix."""
+    gt = np.asarray(gps_t, dtype=float)
+    if len(gt) < 2:
+        return []
+    starts = np.arange(gt[0] + margin_s, gt[-1] - duration_s + 1e-9, spacing_s)
+    return [(float(a), float(a + duration_s)) for a in starts]
+
+
+def outage_evaluation(src: WalkSources, durations=OUTAGE_DURATIONS_S, spacing_s: float = OUTAGE_SPACING_S,
+                      thesis_configs=(THESIS_FINAL, THESIS_OWN), noise: EKFNoise | None = None,
+                      walk_id: str = ""):
+    """Error (m) at the end of simulated GPS outages for gyro dead reckoning, the thesis fusion and the EKF.
+
+    For each outage ``(a, b]`` the GPS fixes inside it are withheld; the error is the distance between
+    each method's position at the last withheld fix and that fix. Gyro dead reckoning (no GPS at all)
+    is re-anchored at the last fix before the outage, so it measures its drift over the outage. The
+    thesis fusion is scored unsmoothed (its smoothing mixes in GPS, which an outage does not have).
+    The EKF is causal, so each outage resumes from the stored state at its start.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns walk, duration_s, start_s, t_eval_s, method, error_m.
+    """
+    import pandas as pd
+
+    rows = []
+    gt, ge, gn = src.gps_t, src.gps_e, src.gps_n
+    dr = pdr_track(src)
+    inp = ekf_inputs(src)
+    full = ekf(inp, noise, keep_cov=True)
+    is_fix = np.isfinite(inp.gps_e)
+    for dur in durations:
+        for a, b in outage_windows(gt, dur, spacing_s):
+            keep = gps_mask(gt, [(a, b)])
+            inside = np.flatnonzero(~keep)
+            before = np.flatnonzero(gt <= a)
+            if not len(inside) or not len(before):
+                continue
+            j, j0 = inside[-1], before[-1]
+            te = float(gt[j])
+            base = dict(walk=walk_id, duration_s=float(dur), start_s=a, t_eval_s=te)
+            # gyro dead reckoning, anchored at the last fix before the outage
+            e1, n1 = dr.at(te)
+            e0, n0 = dr.at(gt[j0])
+            rows.append(base | dict(method="gyro dead reckoning",
+                                    error_m=float(np.hypot(e1 - e0 + ge[j0] - ge[j], n1 - n0 + gn[j0] - gn[j]))))
+            for cfg in thesis_configs:
+                r = run_thesis(src, cfg, keep)
+                e, n = r.track().at(te)
+                rows.append(base | dict(method=cfg.label, error_m=float(np.hypot(e - ge[j], n - gn[j]))))
+            # EKF: resume at the last event at or before a, withhold the fixes in (a, b]
+            ia = int(np.searchsorted(inp.t, a, side="right") - 1)
+            ie = int(np.flatnonzero(is_fix & (inp.t <= te + 1e-9))[-1])
+            wh = inp.gps_withheld | (is_fix & (inp.t > a) & (inp.t <= b))
+            r = ekf(replace(inp, gps_withheld=wh), noise, i_start=ia + 1, i_stop=ie + 1,
+                    x0=full.x[ia], P0=full.P_all[ia])
+            rows.append(base | dict(method="EKF", error_m=float(np.hypot(r.x[-1, 0] - ge[j], r.x[-1, 1] - gn[j]))))
+    return pd.DataFrame(rows, columns=["walk", "duration_s", "start_s", "t_eval_s", "method", "error_m"])
+
+
+def outage_table(df):
+    """Median (and 90th percentile) end-of-outage error per method and outage length (m)."""
+    import pandas as pd
+
+    if df.empty:
+        return pd.DataFrame()
+    g = df.groupby(["method", "duration_s"])["error_m"]
+    out = pd.DataFrame({"median_m": g.median(), "p90_m": g.quantile(0.9), "n": g.size()}).reset_index()
+    med = out.pivot(index="method", columns="duration_s", values="median_m")
+    med.columns = [f"median {c:.0f} s (m)" for c in med.columns]
+    p90 = out.pivot(index="method", columns="duration_s", values="p90_m")
+    p90.columns = [f"p90 {c:.0f} s (m)" for c in p90.columns]
+    n = out.pivot(index="method", columns="duration_s", values="n")
+    n.columns = [f"n {c:.0f} s" for c in n.columns]
+    return pd.concat([med, p90, n], axis=1)
+
+
+#: The alpha grid of the sweep.
+ALPHA_GRID = tuple(np.round(np.arange(0.1, 1.0001, 0.1), 2))
+
+
+def alpha_sweep(src: WalkSources, config: ThesisConfig = THESIS_FINAL, alphas=ALPHA_GRID,
+                duration_s: float = 60.0, spacing_s: float = OUTAGE_SPACING_S):
+    """The thesis fusion's end-of-outage error over a grid of ``alpha_theta`` x ``alpha_p``.
+
+    Criterion: the median, over all ``duration_s`` outages along the walk, of the distance between
+    the (unsmoothed) fused position at the last withheld fix and that fix.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Median error (m), index ``alpha_theta``, columns ``alpha_p``.
+    """
+    import pandas as pd
+
+    gt, ge, gn = src.gps_t, src.gps_e, src.gps_n
+    alphas = [float(a) for a in alphas]
+    errs = {(at, ap): [] for at in alphas for ap in alphas}
+    for a, b in outage_windows(gt, duration_s, spacing_s):
+        keep = gps_mask(gt, [(a, b)])
+        inside = np.flatnonzero(~keep)
+        if not len(inside):
+            continue
+        j = inside[-1]
+        d = thesis_inputs(src, config, keep)
+        t = d["t_s"]
+        g = unwrap_deg(d["gyro_heading_deg"])
+        for at in alphas:
+            h, _ = thesis_heading(g, d["compass_deg"], at)
+            for ap in alphas:
+                e, n, _ = thesis_position(t, h, d["speed_mps"], d["gps_t_s"], d["gps_east_m"], d["gps_north_m"],
+                                          alpha_p=ap)
+                errs[(at, ap)].append(float(np.hypot(np.interp(gt[j], t, e) - ge[j], np.interp(gt[j], t, n) - gn[j])))
+    tab = pd.DataFrame([[np.median(errs[(at, ap)]) if errs[(at, ap)] else np.nan for ap in alphas] for at in alphas],
+                       index=pd.Index(alphas, name="alpha_theta"), columns=pd.Index(alphas, name="alpha_p"))
+    return tab

@@ -1,0 +1,129 @@
+"""Tracks to files: GeoJSON (RFC 7946) and GPX 1.1 (gpxpy).
+
+Layers are ``{label: (lat, lon)}`` or ``{label: (lat, lon, t_s)}`` (degrees, degrees, seconds from
+the walk's first sample). Non-finite points are dropped and counted (returned), never silently.
+GeoJSON: one LineString Feature per layer, coordinates ``[lon, lat]`` rounded to 1e-7 degrees
+(about 1 cm), times in the ``t_s`` property. GPX: one track per layer; with ``start_utc`` each point
+gets its absolute time, otherwise no time (GPX times are absolute).
+"""
+from __future__ import annotations
+
+import json
+from datetime import datetime, timedelta, timezone
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+#: Coordinate decimals written (1e-7 degrees, about 1 cm).
+DECIMALS = 7
+
+
+def _layer(v):
+    lat = np.asarray(v[0], dtype=float)
+    lon = np.asarray(v[1], dtype=float)
+    t = np.asarray(v[2], dtype=float) if len(v) > 2 and v[2] is not None else None
+    ok = np.isfinite(lat) & np.isfinite(lon)
+    if t is not None:
+        ok &= np.isfinite(t)
+    return lat[ok], lon[ok], (t[ok] if t is not None else None), int((~ok).sum())
+
+
+def to_geojson(layers: Mapping[str, tuple], properties: Mapping | None = None) -> dict:
+    """A GeoJSON FeatureCollection, one LineString per layer.
+
+    Parameters
+    ----------
+    layers : mapping of str to (lat, lon) or (lat, lon, t_s)
+        Degrees, degrees, seconds.
+    properties : mapping, optional
+        Extra properties copied onto every feature (e.g. walk id, method).
+
+    Returns
+    -------
+    dict
+        Each feature's properties: ``label``, ``points``, ``dropped`` (non-finite points left out),
+        and ``t_s`` (list) when times were given.
+    """
+    feats = []
+    for label, v in layers.items():
+        lat, lon, t, dropped = _layer(v)
+        props = dict(properties or {})
+        props.update(label=str(label), points=int(len(lat)), dropped=dropped)
+        if t is not None:
+            props["t_s"] = [round(float(x), 3) for x in t]
+        coords = np.round(np.column_stack([lon, lat]), DECIMALS).tolist()
+        geom = {"type": "LineString", "coordinates": coords} if len(coords) >= 2 else \
+            {"type": "Point", "coordinates": coords[0]} if coords else {"type": "LineString", "coordinates": []}
+        feats.append({"type": "Feature", "properties": props, "geometry": geom})
+    return {"type": "FeatureCollection", "features": feats}
+
+
+def write_geojson(path, layers: Mapping[str, tuple], properties: Mapping | None = None) -> int:
+    """Write :func:`to_geojson` to ``path`` (UTF-8); returns the number of points written."""
+    doc = to_geojson(layers, properties)
+    Path(path).write_text(json.dumps(doc, ensure_ascii=False), encoding="utf-8")
+    return sum(f["properties"]["points"] for f in doc["features"])
+
+
+def read_geojson(path) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray | None]]:
+    """Layers back from a file written by :func:`write_geojson`: ``{label: (lat, lon, t_s or None)}``."""
+    doc = json.loads(Path(path).read_text(encoding="utf-8"))
+    out = {}
+    for f in doc["features"]:
+        c = np.asarray(f["geometry"]["coordinates"], dtype=float).reshape(-1, 2)
+        t = f["properties"].get("t_s")
+        out[f["properties"]["label"]] = (c[:, 1], c[:, 0], None if t is None else np.asarray(t, dtype=float))
+    return out
+
+
+def to_gpx(layers: Mapping[str, tuple], start_utc: datetime | None = None, name: str = ""):
+    """A ``gpxpy.gpx.GPX`` with one track (one segment) per layer.
+
+    Parameters
+    ----------
+    layers : mapping of str to (lat, lon) or (lat, lon, t_s)
+    start_utc : datetime, optional
+        Absolute time of t = 0; points get ``start_utc + t_s`` when both are known.
+    name : str
+        The GPX's name.
+    """
+    import gpxpy.gpx
+
+    g = gpxpy.gpx.GPX()
+    g.name = name or None
+    g.creator = "walktraj"
+    if start_utc is not None and start_utc.tzinfo is None:
+        start_utc = start_utc.replace(tzinfo=timezone.utc)
+    for label, v in layers.items():
+        lat, lon, t, _ = _layer(v)
+        trk = gpxpy.gpx.GPXTrack(name=str(label))
+        seg = gpxpy.gpx.GPXTrackSegment()
+        for i in range(len(lat)):  # gpxpy is object-per-point; export runs once per walk
+            when = start_utc + timedelta(seconds=float(t[i])) if (t is not None and start_utc is not None) else None
+            seg.points.append(gpxpy.gpx.GPXTrackPoint(round(float(lat[i]), DECIMALS), round(float(lon[i]), DECIMALS),
+                                                      time=when))
+        trk.segments.append(seg)
+        g.tracks.append(trk)
+    return g
+
+
+def write_gpx(path, layers: Mapping[str, tuple], start_utc: datetime | None = None, name: str = "") -> int:
+    """Write :func:`to_gpx` as GPX 1.1 XML; returns the number of points written."""
+    g = to_gpx(layers, start_utc, name)
+    Path(path).write_text(g.to_xml(version="1.1"), encoding="utf-8")
+    return sum(len(s.points) for tr in g.tracks for s in tr.segments)
+
+
+def read_gpx(path) -> dict[str, tuple[np.ndarray, np.ndarray, list]]:
+    """Layers back from a GPX file: ``{track name: (lat, lon, times)}`` (times: datetimes or None)."""
+    import gpxpy
+
+    with open(path, encoding="utf-8") as f:
+        g = gpxpy.parse(f)
+    out = {}
+    for tr in g.tracks:
+        pts = [p for s in tr.segments for p in s.points]
+        out[tr.name] = (np.array([p.latitude for p in pts]), np.array([p.longitude for p in pts]),
+                        [p.time for p in pts])
+    return out

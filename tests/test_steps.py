@@ -92,7 +92,7 @@ def test_default_is_independent_of_tilt():
 def test_dominant_frequency_of_a_sinusoid():
     fs = 40.0
     t = np.arange(0, 30, 1 / fs)
-    assert np.isclose(steps.dominant_frequency(np.sin(2 * np.pi * 1.73 * t), fs), 1.73, atol=0.01)
+    assert np.isclose(steps.spectral_cadence(np.sin(2 * np.pi * 1.73 * t), fs), 1.73, atol=0.01)
 
 
 def thesis_synthetic(fs=17.2, cadence=2.0, duration_s=30.0, roll_amp_deg=6.0):

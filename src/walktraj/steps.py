@@ -81,7 +81,7 @@ MIN_STD_MPS2 = 0.01 * G0
 #: Walking test: normalised autocorrelation above this at a step or stride lag; Zee's 0.7.
 MIN_AUTOCORR = 0.7
 #: Walking segments closer than this (s) are merged (a pause shorter than one slow stride).
-MERGE_GAP_S = 1.0
+MERGE_GAP_S = 4.0
 #: Walking segments shorter than this (s) are dropped (fewer than two steps at a slow cadence).
 MIN_SEGMENT_S = 2.0
 #: Band-pass edges as fractions of the segment cadence.
@@ -223,7 +223,7 @@ def _parabolic(y: np.ndarray, i: np.ndarray) -> np.ndarray:
     return np.clip(off, -0.5, 0.5)
 
 
-def dominant_frequency(x: np.ndarray, fs: float, band_hz: tuple[float, float] = CADENCE_RANGE_HZ) -> float:
+def spectral_cadence(x: np.ndarray, fs: float, band_hz: tuple[float, float] = CADENCE_RANGE_HZ) -> float:
     """Dominant frequency (Hz) of ``x`` inside ``band_hz``.
 
     The largest peak of the Hann-windowed periodogram (zero-padded to 0.005 Hz bins) inside the band,
@@ -387,7 +387,7 @@ def _detect_default(walk: Walk) -> StepResult:
     for s0, s1 in segs:  # one pass per walking segment
         i0, i1 = np.searchsorted(tu, [s0, s1])
         j0, j1 = max(i0 - pad, 0), min(i1 + pad + 1, len(tu))
-        f_c = dominant_frequency(a_v[i0:i1 + 1], fs)
+        f_c = spectral_cadence(a_v[i0:i1 + 1], fs)
         cads.append(f_c)
         bp = _bandpass(a_v[j0:j1], fs, BAND_LOW * f_c, BAND_HIGH * f_c)
         core = bp[i0 - j0:i1 - j0 + 1]
@@ -652,3 +652,119 @@ def step_lengths(walk: Walk, result: StepResult, model: str = "weinberg", k: flo
                              f"lasting {MIN_GPS_STRETCH_S} s to calibrate the step length on")
         return weinberg(result.amplitude_mps2, fit.k)
     raise ValueError(f"model must be one of {STEP_MODELS}, not {model!r}")
+
+
+# ---------------------------------------------------------------- references to compare against
+
+#: A pedometer update this close before the log's first sample (s) still opens the comparison
+#: window: less than a step, so no step of the log can fall before it unseen.
+PEDOMETER_START_TOLERANCE_S = 0.5
+
+
+@dataclass
+class ReferenceCount:
+    """An independent step count of a walk, and the time window it covers.
+
+    Attributes
+    ----------
+    kind : str
+        "foot pads" (per-step times from pressure pads), "stated" (a count stated by the log's
+        author), or "pedometer" (the phone's own step counter, a reference, not ground truth).
+    count : int
+        Steps.
+    window_s : (float, float) or None
+        Only our steps inside this window (s) are compared; None = the whole log.
+    distance_m : float
+        The reference's distance over the window (m), NaN when it has none.
+    source : str
+        Where it comes from.
+    """
+
+    kind: str
+    count: int
+    window_s: tuple[float, float] | None
+    distance_m: float
+    source: str
+
+    @property
+    def is_truth(self) -> bool:
+        """True for ground truth (foot pads or stated by the author), False for a phone pedometer."""
+        return self.kind != "pedometer"
+
+
+def reference_count(walk: Walk, truth: dict | None = None) -> ReferenceCount | None:
+    """The best independent step count of a walk: foot pads, else a stated count, else the pedometer.
+
+    The pedometer is compared over the span of its own updates inside the log (its first update at
+    or after the log's start, within :data:`PEDOMETER_START_TOLERANCE_S`, to its last update), since
+    phone pedometers report in batches and their first value may count steps from before the log.
+
+    Parameters
+    ----------
+    walk : Walk
+    truth : dict, optional
+        The manifest's truth of the walk (``datasets.entry(id).truth``); its "reference_steps" and
+        "distance_m" are used when the log itself holds no reference steps.
+
+    Returns
+    -------
+    ReferenceCount or None
+    """
+    truth = truth or {}
+    if walk.reference_steps is not None and len(walk.reference_steps):
+        return ReferenceCount("foot pads", walk.reference_steps.count, None, float("nan"),
+                              walk.reference_steps.source)
+    if "reference_steps" in truth:
+        return ReferenceCount("stated", int(truth["reference_steps"]), None,
+                              float(truth.get("distance_m", np.nan)), "the log's author (data/walks.toml)")
+    p = walk.pedometer
+    if p is not None and len(p) >= 2:
+        k = np.flatnonzero(p.t >= walk.accel.t[0] - PEDOMETER_START_TOLERANCE_S)
+        if len(k) >= 2:
+            i0, i1 = k[0], k[-1]
+            dist = float(p.distance_m[i1] - p.distance_m[i0])
+            return ReferenceCount("pedometer", int(p.steps[i1] - p.steps[i0]), (float(p.t[i0]), float(p.t[i1])),
+                                  dist, "the phone's step counter, between its first and last update in the log")
+    return None
+
+
+def count_in(result: StepResult, window_s: tuple[float, float] | None) -> int:
+    """Number of steps of ``result`` inside ``window_s`` (s; None = all)."""
+    if window_s is None:
+        return result.count
+    return int(np.sum((result.times_s > window_s[0]) & (result.times_s <= window_s[1])))
+
+
+def match_steps(times_s: np.ndarray, truth_s: np.ndarray, tol_s: float = 0.25) -> tuple[int, int, int, np.ndarray]:
+    """One-to-one matching of detected to reference step times, nearest first.
+
+    Parameters
+    ----------
+    times_s, truth_s : ndarray
+        Detected and reference step times (s).
+    tol_s : float
+        Largest time difference (s) of a match (half a step at 2 Hz).
+
+    Returns
+    -------
+    hits, misses, extras : int
+        Matched pairs, reference steps without a detection, detections without a reference step.
+    offsets_s : ndarray
+        Detected minus reference time of each match (s).
+    """
+    times_s, truth_s = np.sort(times_s), np.sort(truth_s)
+    if len(times_s) == 0 or len(truth_s) == 0:
+        return 0, len(truth_s), len(times_s), np.zeros(0)
+    d = np.abs(times_s[:, None] - truth_s[None, :]) if len(times_s) * len(truth_s) < 4e7 else None
+    if d is None:
+        raise ValueError("too many steps to match at once")
+    pairs = np.argwhere(d <= tol_s)
+    order = np.argsort(d[pairs[:, 0], pairs[:, 1]])
+    used_d, used_t, offs = set(), set(), []
+    for i, j in pairs[order]:  # at step rate, candidates within tol only
+        if i not in used_d and j not in used_t:
+            used_d.add(i)
+            used_t.add(j)
+            offs.append(times_s[i] - truth_s[j])
+    hits = len(offs)
+    return hits, len(truth_s) - hits, len(times_s) - hits, np.array(offs)

@@ -4,4 +4,6 @@ format: jb-book
 root: book/intro
 chapters:
 - file: chapters/01_ingest
+- file: book/gallery
+- file: book/your_walk
 - file: book/references

@@ -7,68 +7,82 @@ reported; any other error fails the walk.
 """
 from __future__ import annotations
 
-import csv
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from .pipeline import _Skip, trim_track
 
 
-def stage_steps(*, walk, options, out: Path, files: dict, layers: dict, **_) -> dict:
-    """Steps (chapter 4): the thesis' detector for ``--method thesis``, the default one otherwise."""
+def _sources(walk, gyro_cal, compass_cal, layers):
+    """Chapter 5's prepared sources of the walk (steps, gyro, compasses, GPS), computed once."""
+    from . import fusion
+
+    if "_sources" not in layers:
+        layers["_sources"] = fusion.prepare(walk, gyro_cal, compass_cal)
+    return layers["_sources"]
+
+
+def stage_steps(*, walk, options, out: Path, files: dict, layers: dict, gyro_cal=None, compass_cal=None, **_) -> dict:
+    """Steps (chapter 4): the thesis' detector for ``--method thesis``, the default one for ``ekf``.
+
+    With a gyroscope the steps are the ones chapter 5's fusion uses (``fusion.prepare``), so the
+    steps table and the track agree; ``--step-length`` then also sets the EKF's step lengths.
+    """
     from . import steps
 
-    result = steps.detect_steps(walk, "thesis" if options.method == "thesis" else "default")
-    if options.step_length == "auto":
-        try:
-            lengths, model = steps.step_lengths(walk, result, model="gps"), "weinberg, K fitted on this walk's GPS"
-        except ValueError:  # no good GPS stretch to calibrate on
-            lengths, model = steps.step_lengths(walk, result, model="weinberg"), "weinberg, default K"
+    src = _sources(walk, gyro_cal, compass_cal, layers) if walk.gyro is not None and len(walk.gyro) >= 2 else None
+    if options.method == "thesis":
+        result = src.thesis_steps if src is not None and src.thesis_steps is not None else steps.detect_steps(walk, "thesis")
     else:
-        lengths, model = steps.step_lengths(walk, result, model="fixed", length_m=float(options.step_length)), "fixed"
+        result = src.steps if src is not None else steps.detect_steps(walk, "default")
+    if not result.count:
+        lengths, model = np.zeros(0), "no steps"
+    elif options.step_length == "auto":
+        try:
+            lengths, model = steps.step_lengths(walk, result, model="gps"), "Weinberg, K fitted on this walk's GPS"
+        except ValueError:  # no good GPS stretch to calibrate on
+            lengths, model = steps.step_lengths(walk, result, model="weinberg"), "Weinberg, default K (no good GPS)"
+    else:
+        lengths = steps.step_lengths(walk, result, model="fixed", length_m=float(options.step_length))
+        model = f"fixed {float(options.step_length):.2f} m"
+    if src is not None and result is src.steps:
+        layers["_sources"] = replace(src, step_lengths_m=lengths)
     speed = steps.step_speed(result, lengths) if result.count else np.zeros(0)
     p = out / "steps.csv"
-    with open(p, "w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(["step", "t_s", "interval_s", "length_m", "speed_mps"])
-        for i in range(result.count):
-            w.writerow([i + 1, f"{result.times_s[i]:.3f}", f"{result.intervals_s[i]:.3f}",
-                        f"{lengths[i]:.3f}", f"{speed[i]:.3f}"])
+    pd.DataFrame({"step": np.arange(1, result.count + 1), "t_s": result.times_s[:result.count],
+                  "interval_s": result.intervals_s[:result.count], "length_m": lengths,
+                  "speed_mps": speed}).to_csv(p, index=False, float_format="%.3f")
     files["steps"] = str(p)
-    layers["_steps"] = (result, lengths)
+    layers["_steps"] = result
     return {"count": int(result.count), "method": result.method, "cadence_hz": float(result.cadence_hz),
             "walking_time_s": float(result.walking_time_s), "length_model": model,
             "mean_length_m": float(np.mean(lengths)) if len(lengths) else float("nan"),
             "distance_m": float(np.sum(lengths))}
 
 
-def _latlon(track):
-    """(lat, lon) of a Track on its local plane; None when it is not geo-referenced."""
-    from .geo import LocalPlane
-
-    if getattr(track, "origin", None) is None:
-        return None
-    return LocalPlane(*track.origin).to_latlon(track.east_m, track.north_m)
-
-
-def stage_track(*, walk, options, out: Path, files: dict, layers: dict, gyro_cal, compass_cal, **_) -> dict:
+def stage_track(*, walk, options, out: Path, files: dict, layers: dict, gyro_cal, compass_cal, title: str,
+                **_) -> dict:
     """The track (chapter 5) with the chosen method, trimmed for privacy, exported as GeoJSON and GPX."""
     from . import export, fusion
 
-    if walk.gyro is None:
+    if walk.gyro is None or len(walk.gyro) < 2:
         raise _Skip("the log has no gyroscope, so no track can be dead-reckoned")
-    res = fusion.run_track(walk, method=options.method, gyro_calibration=gyro_cal, compass_calibration=compass_cal)
+    src = _sources(walk, gyro_cal, compass_cal, layers)
+    res = fusion.run_track(walk, method=options.method, sources=src)
     track = res.track
-    ll = _latlon(track)
-    info = {"method": options.method, "label": track.label, "distance_m": track.distance_m,
-            "points": len(track), "trim_start_m": options.trim_start_m, "trim_end_m": options.trim_end_m}
     label = track.label or options.method
+    info = {"method": options.method, "label": label, "distance_m": res.distance_m,
+            "points": len(track), "trim_start_m": options.trim_start_m, "trim_end_m": options.trim_end_m,
+            "details": res.details}
     layers["_track_enu"] = (label, track.east_m, track.north_m)
-    if ll is None:
+    if res.lat is None:
+        info["shown_points"] = 0
+        layers["_track_info"] = info
         raise _Skip(f"the {options.method} track is not geo-referenced (the log has no GPS fix): no map or export")
-    tr = trim_track(ll[0], ll[1], track.t, options.trim_start_m, options.trim_end_m)
+    tr = trim_track(res.lat, res.lon, track.t, options.trim_start_m, options.trim_end_m)
     info["shown_points"] = int(tr.keep.sum())
     layers[label] = (tr.lat, tr.lon, tr.t)
     # The figure shows what the map shows: the hidden stretches stay hidden there too.
@@ -77,11 +91,16 @@ def stage_track(*, walk, options, out: Path, files: dict, layers: dict, gyro_cal
         g = trim_track(walk.gps.lat, walk.gps.lon, walk.gps.t, options.trim_start_m, options.trim_end_m)
         layers["_gps"] = _gps_subset(walk.gps, g.keep)
     geo = {k: v for k, v in layers.items() if not k.startswith("_")}
+    if "_gps" in layers and len(layers["_gps"]):
+        g = layers["_gps"]
+        geo["GPS"] = (g.lat, g.lon, g.t)
     p = out / "track.geojson"
-    export.write_geojson(p, geo)
+    info["geojson_points"] = export.write_geojson(p, geo, {"walk": options.walk_id or "", "method": options.method,
+                                                         "trim_start_m": options.trim_start_m,
+                                                         "trim_end_m": options.trim_end_m})
     files["geojson"] = str(p)
     p = out / "track.gpx"
-    export.write_gpx(p, geo)
+    info["gpx_points"] = export.write_gpx(p, geo, start_utc=walk.meta.start_utc, name=title)
     files["gpx"] = str(p)
     return info
 
@@ -114,11 +133,16 @@ def stage_map(*, walk, options, out: Path, files: dict, layers: dict, title: str
 
 
 def stage_figures(*, walk, options, out: Path, files: dict, layers: dict, title: str, **_) -> dict | None:
-    """The chapter figures of this walk as PNG, drawn by the chapters' own plot helpers."""
+    """The chapter figures of this walk as PNG, drawn by the chapters' own plot helpers.
+
+    Chapter 1: raw streams and sample intervals; chapter 4: the detection signal with the steps;
+    chapter 5: the track (trimmed like the map) on the local plane.
+    """
     if not options.figures:
         raise _Skip("--no-figures")
     from .plots import ingest as p_ingest
-    from .plots.overview import track_figure
+    from .plots import steps as p_steps
+    from .track import Track
 
     d = out / "figures"
     d.mkdir(exist_ok=True)
@@ -131,10 +155,15 @@ def stage_figures(*, walk, options, out: Path, files: dict, layers: dict, title:
         _close(fig)
 
     save(p_ingest.raw_streams(walk, f"{title}: raw streams"), "01_raw_streams")
-    save(p_ingest.interval_histogram(walk.accel.t, f"{title}: accelerometer sample intervals"), "01_intervals")
+    save(p_ingest.interval_histogram(walk.accel.t, f"{title}: accelerometer sample intervals", what="sample"),
+         "01_accel_intervals")
+    res = layers.get("_steps")
+    if res is not None and res.count:
+        save(p_steps.steps_figure(res, f"{title}: steps ({res.method} detector)"), "04_steps")
     tr = layers.get("_track_enu")
-    if tr is not None:
-        save(track_figure({tr[0]: (tr[1], tr[2])}, title=f"{title}: {tr[0]} track ({options.method}), local east/north"),
+    if tr is not None and len(tr[1]):
+        t = np.arange(len(tr[1]), dtype=float)
+        save(p_steps.tracks_figure([Track(t, tr[1], tr[2], tr[0])], f"{title}: {tr[0]} track ({options.method})"),
              "05_track")
     files["figures"] = written
     return {"count": len(written)}

@@ -303,6 +303,8 @@ def _run(path: Path, wid: str, o: ProcessOptions, out: Path, res: ProcessResult)
                       gyro_cal=gyro_cal, compass_cal=compass_cal, title=title)
         except _Skip as s:
             res.notes.append(f"{name}: {s}")
+            if f"_{name}_info" in geo_layers:  # what the stage measured before it stopped
+                summary[name] = geo_layers[f"_{name}_info"]
             continue
         if info:
             summary[name] = info

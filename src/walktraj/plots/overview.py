@@ -66,3 +66,16 @@ def thumbnail_png(tracks: Mapping[str, tuple[np.ndarray, np.ndarray]], px: int =
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=80)
     return buf.getvalue()
+
+
+def text_thumbnail_png(text: str, px: int = 160) -> bytes:
+    """A ``px`` x ``px`` PNG saying why a walk has no track (e.g. an accelerometer-only log)."""
+    import io
+    import textwrap
+
+    fig = Figure(figsize=(px / 80, px / 80), dpi=80)
+    fig.text(0.5, 0.5, textwrap.fill(text, 18), ha="center", va="center", fontsize=9, color="#555")
+    fig.patch.set_facecolor("#f2f2f2")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=80, facecolor=fig.get_facecolor())
+    return buf.getvalue()

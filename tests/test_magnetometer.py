@@ -377,3 +377,11 @@ def test_our_heading_beats_the_raw_formula_on_the_thesis_walk(thesis):
     raw = mg.compass_heading(walk, method="raw").compare(walk.heading)
     assert ours["median_abs_diff_deg"] < raw["median_abs_diff_deg"]
     assert ours["p95_abs_diff_deg"] < raw["p95_abs_diff_deg"]
+
+
+def test_a_stream_the_platform_calibrated_is_not_calibrated_again():
+    heads = np.mod(np.linspace(0, 720, 3000), 360)
+    walk, _ = synthetic_walk(heads, hard=(9.0, -7.0, 5.0))  # a ring a 2-D fit would accept
+    walk.mag.calibrated = True
+    ch = mg.compass_heading(walk)
+    assert ch.calibration == "none" and "already calibrated" in ch.reason

@@ -645,6 +645,23 @@ def _sensor_units(cal: "Calibration", xyz: np.ndarray) -> np.ndarray:
     return cal.apply(xyz)
 
 
+def platform_calibrated(mag) -> str:
+    """Why a magnetometer stream is already calibrated by the platform ("" when it is not known to be).
+
+    ``Magnetometer.calibrated`` says so when the log does (Android's calibrated sensor, Sensor
+    Logger's Magnetometer.csv). iOS's ``CLHeading`` x/y/z (the only field in the 2015 SensorLog
+    logs) is calibrated too: in the SensorLog v5 log, which has all three, it equals CoreMotion's
+    calibrated ``motionMagneticField`` to the last digit, and is about 90 µT away from the raw
+    ``magnetometer`` columns (chapter 3 measures this).
+    """
+    if mag.calibrated:
+        return "the platform already calibrated this magnetometer stream"
+    if "clheading" in (mag.source or "").lower():
+        return ("iOS already calibrated CLHeading's field (it equals CoreMotion's calibrated field in "
+                "SensorLog v5 logs)")
+    return ""
+
+
 def choose_calibration(walk, calibration_walk=None, model: ModelField | None = None) -> Calibration:
     """Pick the calibration for a walk: 3-D, 2-D or none, with the reason.
 
@@ -665,10 +682,10 @@ def choose_calibration(walk, calibration_walk=None, model: ModelField | None = N
     """
     xyz = walk.mag.xyz
     radius = model.total_uT if model is not None else None
-    if walk.mag.calibrated:
-        return Calibration("none", "", "the platform already calibrated this magnetometer stream")
+    cal = Calibration("none", "", "")
     notes = []
     spread_raw = _spread(xyz)
+    already = platform_calibrated(walk.mag)
 
     def accept(cal, label):
         s = _spread(_sensor_units(cal, xyz))
@@ -684,10 +701,14 @@ def choose_calibration(walk, calibration_walk=None, model: ModelField | None = N
     if calibration_walk is not None and calibration_walk.mag is not None:
         try:
             cal = Calibration("3-D", "calibration log", "", fit_ellipsoid(calibration_walk.mag.xyz), radius)
-            if accept(cal, "3-D ellipsoid fitted on the calibration log"):
+            if accept(cal, "3-D ellipsoid fitted on the calibration log") and not already:
                 return cal
         except CalibrationError as e:
             notes.append(f"calibration log refused: {e}")
+    if already:
+        return Calibration("none", "", f"no calibration: {already}" + ("; " + "; ".join(notes) if notes else "")
+                           + (f"; the calibration log's fit would have passed the checks: {cal.reason}"
+                              if cal.reason else ""))
     try:
         cal = Calibration("3-D", "walk", "", fit_ellipsoid(xyz), radius)
         if accept(cal, "3-D ellipsoid fitted on the walk itself"):
@@ -908,3 +929,64 @@ def compass_heading(walk, calibration_walk=None, method: str = "default") -> Com
     disturbed, total, dip = disturbance_flags(t, m, up, ref_total, ref_dip)
     return CompassHeading(t, mag_deg, wrap360(mag_deg + dec), float(dec), dec_src, cal.kind, cal.reason,
                           disturbed, method, total, dip, model, cal, m)
+
+
+# ----------------------------------------------------------------------------------------------
+# Evaluation against the phone's own heading
+# ----------------------------------------------------------------------------------------------
+
+#: Methods compared per walk, in table order, with a readable name.
+METHODS = {"raw": "raw formula atan2(-mx, my)", "thesis": "thesis (eq. 4.3.2.2, -87, +12.33)",
+           "default": "ours (convention, tilt, WMM)"}
+
+
+def heading_differences(walk, calibration_walk=None, walk_id: str = "") -> list[dict]:
+    """Per method, the heading's differences from the phone's magnetic heading, one dict each.
+
+    Keys: ``walk``, ``method``, ``calibration``, ``reason``, ``declination_deg``,
+    ``median_abs_diff_deg``, ``p95_abs_diff_deg``, ``bias_deg`` (median signed difference),
+    ``n_compared``, ``disturbed_fraction``. The differences are None when the log has no phone
+    heading.
+    """
+    rows = []
+    for method in METHODS:
+        ch = compass_heading(walk, calibration_walk=calibration_walk, method=method)
+        s = ch.summary(walk.heading)
+        rows.append({"walk": walk_id or walk.source, "method": method, "calibration": s["calibration"],
+                     "reason": s["reason"], "declination_deg": s["declination_deg"],
+                     "median_abs_diff_deg": s["median_abs_diff_deg"], "p95_abs_diff_deg": s["p95_abs_diff_deg"],
+                     "bias_deg": s.get("bias_deg"), "n_compared": s.get("n_compared", 0),
+                     "disturbed_fraction": s["disturbed_fraction"]})
+    return rows
+
+
+def sensorlog_field_columns(path) -> dict[str, np.ndarray]:
+    """The three magnetic-field column groups of a SensorLog v5 CSV (or zip), row by row (µT).
+
+    Returns a dict with ``"magnetometer"`` (raw CMMagnetometer), ``"locationHeading"`` (the
+    field CLHeading reports with its heading) and ``"motionMagneticField"`` (CoreMotion's
+    calibrated field), each shape (n, 3), NaN where invalid: the evidence for which of them iOS
+    has already calibrated. Missing groups are left out.
+    """
+    import io
+    import re
+    import zipfile
+
+    import pandas as pd
+
+    p = str(path)
+    if p.endswith(".zip"):
+        with zipfile.ZipFile(p) as z:
+            name = next(n for n in z.namelist() if n.endswith(".csv"))
+            df = pd.read_csv(io.BytesIO(z.read(name)), low_memory=False)
+    else:
+        df = pd.read_csv(p, low_memory=False)
+    df.columns = [re.sub(r"\(.*\)$", "", c) for c in df.columns]
+    out = {}
+    for g in ("magnetometer", "locationHeading", "motionMagneticField"):
+        cols = [f"{g}{a}" for a in "XYZ"]
+        if all(c in df.columns for c in cols):
+            v = df[cols].apply(pd.to_numeric, errors="coerce").to_numpy(float, copy=True)
+            v[v == -9999.0] = np.nan
+            out[g] = v
+    return out

@@ -1,0 +1,277 @@
+"""Fusion: the thesis' equations against a plain loop, heading wrap-around, the EKF on a synthetic
+walk with known truth (a known path, noisy GPS, a gyro with bias)."""
+from dataclasses import dataclass, replace
+
+import numpy as np
+import pytest
+
+from walktraj import fusion
+from walktraj.angles import angdiff, wrap360
+from walktraj.geo import LocalPlane, inverse_geodesic
+
+
+# ------------------------------------------------------------------ a synthetic walk with truth
+
+@dataclass
+class _Steps:
+    times_s: np.ndarray
+    intervals_s: np.ndarray
+
+    @property
+    def count(self):
+        return len(self.times_s)
+
+
+def synthetic_walk(seed=0, duration_s=300.0, true_step_m=0.8, model_step_m=0.7, bias=0.01,
+                   gps_sd_m=3.0, compass_sd_deg=5.0, h0_deg=30.0):
+    """A walk with known truth: 1.8 steps/s, four right-angle turns, 50 Hz gyro with a bias
+    (clockwise-rate terms, rad/s), 1 Hz compass and GPS with white noise."""
+    rng = np.random.default_rng(seed)
+    fs = 50.0
+    tg = np.arange(0.0, duration_s, 1 / fs)
+    # heading: 90-degree right turns lasting 3 s at 60, 120, 180, 240 s, and a left turn at 270 s
+    rate = np.zeros_like(tg)
+    for t0, sign in [(60, 1), (120, 1), (180, 1), (240, 1), (270, -1)]:
+        rate[(tg >= t0) & (tg < t0 + 3)] = sign * np.radians(30.0)
+    true_h = np.radians(h0_deg) + np.cumsum(rate) / fs
+    meas_rate = rate + bias + rng.normal(0, 0.01, len(tg))
+    ts = np.arange(0.5, duration_s - 0.5, 1 / 1.8)
+    iv = np.full(len(ts), 1 / 1.8)
+    # truth: each step's length accrues over the step along the heading at that time
+    t_fine = tg
+    d_fine = fusion.step_distance_at(t_fine, ts, np.full(len(ts), true_step_m), iv)
+    dd = np.r_[0.0, np.diff(d_fine)]
+    te = np.cumsum(dd * np.sin(true_h))
+    tn = np.cumsum(dd * np.cos(true_h))
+    gt = np.arange(1.0, duration_s - 1.0, 1.0)
+    ge = np.interp(gt, tg, te) + rng.normal(0, gps_sd_m, len(gt))
+    gn = np.interp(gt, tg, tn) + rng.normal(0, gps_sd_m, len(gt))
+    ct = np.arange(0.0, duration_s, 0.05)
+    comp = wrap360(np.degrees(np.interp(ct, tg, true_h)) + rng.normal(0, compass_sd_deg, len(ct)))
+    return dict(tg=tg, rate=meas_rate, true_h=true_h, te=te, tn=tn, ts=ts, iv=iv, gt=gt, ge=ge, gn=gn,
+                gacc=np.full(len(gt), gps_sd_m * fusion.ACC68_PER_SIGMA), ct=ct, comp=comp,
+                model_step_m=model_step_m, h0_deg=h0_deg)
+
+
+@dataclass
+class _Compass:
+    t: np.ndarray
+    true_deg: np.ndarray
+    disturbed: np.ndarray
+
+
+def sources(s, h0_err_deg=0.0):
+    return fusion.WalkSources(
+        walk=None, plane=LocalPlane(-33.889, 151.193), gps_t=s["gt"], gps_e=s["ge"], gps_n=s["gn"],
+        gps_acc=s["gacc"], steps=_Steps(s["ts"], s["iv"]), step_lengths_m=np.full(len(s["ts"]), s["model_step_m"]),
+        thesis_steps=None, t_gyro=s["tg"], rate=s["rate"], cum_h=fusion.cumulative_heading(s["tg"], s["rate"]),
+        bias_xyz=np.zeros(3), bias_source="none", compass=_Compass(s["ct"], s["comp"], np.zeros(len(s["ct"]), bool)),
+        thesis_compass=None, h0_deg=s["h0_deg"] + h0_err_deg, h0_sd_deg=20.0, h0_source="test")
+
+
+@pytest.fixture(scope="module")
+def walk():
+    return synthetic_walk()
+
+
+@pytest.fixture(scope="module")
+def ekf_run(walk):
+    src = sources(walk, h0_err_deg=10.0)
+    inp = fusion.ekf_inputs(src)
+    return src, inp, fusion.ekf(inp, keep_cov=True)
+
+
+def _truth_at(walk, t):
+    return np.interp(t, walk["tg"], walk["te"]), np.interp(t, walk["tg"], walk["tn"])
+
+
+# ------------------------------------------------------------------ the EKF on the synthetic walk
+
+def test_ekf_track_beats_the_raw_gps(ekf_run, walk):
+    _, _, r = ekf_run
+    e, n = _truth_at(walk, r.t)
+    sel = r.t > 20
+    rms = np.sqrt(np.mean((r.x[sel, 0] - e[sel]) ** 2 + (r.x[sel, 1] - n[sel]) ** 2))
+    gps_rms = np.sqrt(np.mean((walk["ge"] - _truth_at(walk, walk["gt"])[0]) ** 2
+                              + (walk["gn"] - _truth_at(walk, walk["gt"])[1]) ** 2))
+    assert rms < 0.6 * gps_rms  # GPS alone: about 3 * sqrt(2) = 4.2 m
+
+
+def test_ekf_estimates_the_gyro_bias(ekf_run):
+    _, _, r = ekf_run
+    assert np.isclose(r.x[-1, 3], 0.01, atol=0.002)  # rad/s
+
+
+def test_ekf_estimates_the_step_scale(ekf_run):
+    _, _, r = ekf_run
+    assert np.isclose(r.x[-1, 4], 0.8 / 0.7, atol=0.04)
+
+
+def test_ekf_heading_converges_from_a_wrong_start(ekf_run, walk):
+    _, _, r = ekf_run
+    true = np.degrees(np.interp(r.t, walk["tg"], walk["true_h"]))
+    err = np.abs(angdiff(r.heading_deg, true))
+    assert np.median(err[r.t > 30]) < 3.0
+
+
+def test_ekf_outage_error_is_far_below_gyro_only_dead_reckoning(ekf_run, walk):
+    src, inp, full = ekf_run
+    a, b = 150.0, 210.0  # 60 s outage including a turn
+    is_fix = np.isfinite(inp.gps_e)
+    wh = is_fix & (inp.t > a) & (inp.t <= b)
+    ia = int(np.searchsorted(inp.t, a, side="right") - 1)
+    ie = int(np.flatnonzero(is_fix & (inp.t <= b))[-1])
+    r = fusion.ekf(replace(inp, gps_withheld=wh), i_start=ia + 1, i_stop=ie + 1, x0=full.x[ia], P0=full.P_all[ia])
+    te, tn = _truth_at(walk, inp.t[ie])
+    ekf_err = np.hypot(r.x[-1, 0] - te, r.x[-1, 1] - tn)
+    # gyro-only DR with the uncorrected bias, anchored at the truth at the outage start
+    dr = fusion.pdr_track(src)
+    e0, n0 = _truth_at(walk, inp.t[ia])
+    de, dn = np.subtract(dr.at(inp.t[ie]), dr.at(inp.t[ia]))
+    dr_err = np.hypot(e0 + de - te, n0 + dn - tn)
+    assert ekf_err < 6.0
+    assert ekf_err < 0.3 * dr_err
+
+
+def test_resumed_ekf_equals_the_full_run(ekf_run):
+    _, inp, full = ekf_run
+    k = len(inp.t) // 2
+    r = fusion.ekf(inp, i_start=k + 1, x0=full.x[k], P0=full.P_all[k])
+    assert np.allclose(r.x, full.x[k + 1:], atol=1e-9)
+
+
+def test_gps_outliers_are_rejected(walk):
+    w = dict(walk)
+    ge = w["ge"].copy()
+    ge[100] += 200.0  # a 200 m jump
+    w["ge"] = ge
+    r = fusion.ekf(fusion.ekf_inputs(sources(w)))
+    assert r.gps_rejected >= 1
+    e, _ = _truth_at(walk, r.t)
+    assert np.max(np.abs(r.x[r.t > 20, 0] - e[r.t > 20])) < 15.0
+
+
+# ------------------------------------------------------------------ the thesis' fusion
+
+def _loop_reference(t, g, v, c, gt, ge, gn, at, ap, he, pe):
+    """Eq. 6.2.1, 6.2.2, 6.2.4 as a plain per-sample loop (raw degrees), for comparison only."""
+    n = len(t)
+    dt = t[1] - t[0]
+    h = np.empty(n)
+    e = np.empty(n)
+    nn = np.empty(n)
+    h[0], e[0], nn[0] = g[0], 0.0, 0.0
+    for k in range(1, n):
+        e[k] = e[k - 1] + dt * v[k] * np.sin(np.radians(h[k - 1]))
+        nn[k] = nn[k - 1] + dt * v[k] * np.cos(np.radians(h[k - 1]))
+        h[k] = h[k - 1] + (g[k] - g[k - 1])
+        if k % he == 0 and np.isfinite(c[k]):
+            h[k] = (1 - at) * h[k] + at * c[k]
+        if k % pe == 0:
+            i = np.searchsorted(gt, t[k], side="right") - 1
+            if i >= 0 and t[k] - gt[i] <= fusion.MAX_FIX_AGE_S:
+                e[k] = (1 - ap) * e[k] + ap * ge[i]
+                nn[k] = (1 - ap) * nn[k] + ap * gn[i]
+    return h, e, nn
+
+
+def test_thesis_fusion_equals_the_per_sample_equations():
+    rng = np.random.default_rng(5)
+    n = 2000
+    t = np.arange(n) / 17.0
+    g = 100 + np.cumsum(rng.normal(0, 0.5, n))
+    v = np.abs(1.3 + rng.normal(0, 0.2, n))
+    c = g + 20 + rng.normal(0, 3, n)
+    gt = np.arange(0.0, t[-1], 1.0)
+    ge, gn = rng.normal(0, 20, (2, len(gt)))
+    r = fusion.thesis_fusion(t, g, v, c, gt, ge, gn, alpha_theta=0.7, alpha_p=0.6, heading_every=2,
+                             position_every=100, wrap=False)
+    h, e, nn = _loop_reference(t, g, v, c, gt, ge, gn, 0.7, 0.6, 2, 100)
+    assert np.allclose(r.heading_deg, h, atol=1e-9)
+    assert np.allclose(r.east_m, e, atol=1e-8) and np.allclose(r.north_m, nn, atol=1e-8)
+
+
+def test_alpha_p_one_puts_the_track_on_the_gps_at_updates():
+    t = np.arange(1000) / 17.0
+    gt = np.arange(0.0, 60.0, 1.0)
+    ge, gn = 3.0 * gt, -2.0 * gt
+    r = fusion.thesis_fusion(t, np.zeros(1000), np.ones(1000), np.full(1000, np.nan), gt, ge, gn, alpha_p=1.0)
+    i = r.position_updates
+    fe, _ = fusion.hold(t[i], gt, ge)
+    assert len(i) > 5 and np.allclose(r.east_m[i], fe)
+
+
+def _north_walk(seed=3, n=3000):
+    """Walking due north: the true heading is 0; the compass jitters across 0/360."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / 17.0
+    gyro = wrap360(np.cumsum(rng.normal(0, 0.05, n)))  # a wrapped gyro heading near 0
+    comp = wrap360(rng.normal(0, 3.0, n))
+    return t, gyro, comp
+
+
+def test_heading_fusion_handles_wrap_around():
+    t, gyro, comp = _north_walk()
+    r = fusion.thesis_fusion(t, gyro, np.ones(len(t)), comp, wrap=True)
+    assert np.max(np.abs(angdiff(r.heading_deg, 0.0))[10:]) < 15.0
+
+
+def test_raw_degree_average_fails_at_north():
+    t, gyro, comp = _north_walk()
+    r = fusion.thesis_fusion(t, gyro, np.ones(len(t)), comp, wrap=False)
+    err = np.abs(angdiff(r.heading_deg, 0.0))
+    assert np.max(err) > 90.0  # the thesis' average of 359 and 1 is 180-ish, not 0
+    assert np.mean(err > 15.0) > 0.05
+
+
+def test_raw_degree_average_equals_handled_away_from_north():
+    rng = np.random.default_rng(4)
+    n = 1000
+    t = np.arange(n) / 17.0
+    g = 200 + np.cumsum(rng.normal(0, 0.05, n))
+    c = 205 + rng.normal(0, 3, n)
+    a = fusion.thesis_fusion(t, g, np.ones(n), c, wrap=True)
+    b = fusion.thesis_fusion(t, g, np.ones(n), c, wrap=False)
+    assert np.allclose(a.heading_deg, b.heading_deg, atol=1e-9)
+
+
+def test_smoothing_pulls_the_track_seventy_percent_onto_the_gps():
+    t = np.arange(500) / 10.0
+    gt = t.copy()
+    ge = np.full(500, 10.0)
+    e, n = fusion.thesis_smoothing(np.zeros(500), np.zeros(500), t, gt, ge, ge, passes=0)
+    assert np.allclose(e[1:], 7.0)
+
+
+# ------------------------------------------------------------------ helpers
+
+def test_hold_takes_the_last_value_and_its_age():
+    v, age = fusion.hold([0.5, 1.0, 2.5, -1.0], [0.0, 1.0, 2.0], [10.0, 11.0, 12.0])
+    assert np.allclose(v[:3], [10.0, 11.0, 12.0]) and np.isnan(v[3])
+    assert np.allclose(age[:3], [0.5, 0.0, 0.5])
+
+
+def test_gps_mask_withholds_half_open_spans():
+    keep = fusion.gps_mask(np.arange(10.0), [(2.0, 5.0)])
+    assert list(np.flatnonzero(~keep)) == [3, 4, 5]
+
+
+def test_step_distance_accrues_within_steps_only():
+    d = fusion.step_distance_at([0.0, 0.75, 1.0, 5.0, 10.0, 10.25, 10.5], [1.0, 10.5], [0.7, 0.7], [0.5, 0.5])
+    assert np.allclose(d, [0.0, 0.35, 0.7, 0.7, 0.7, 0.7 + 0.35, 1.4])
+
+
+def test_thesis_sphere_and_exact_conversions_differ_by_under_half_a_percent():
+    p = LocalPlane(-33.889, 151.193)
+    e = np.array([100.0, -300.0, 500.0])
+    n = np.array([50.0, 400.0, -200.0])
+    la, lo = fusion.to_latlon_thesis(p, e, n)
+    lb, lb2 = fusion.to_latlon_exact(p, e, n)
+    d, _ = inverse_geodesic(la, lo, lb, lb2)
+    assert np.all(d < 0.005 * np.hypot(e, n))
+    assert np.all(d > 0.0)
+
+
+def test_outage_windows_lie_inside_the_gps():
+    w = fusion.outage_windows(np.arange(0.0, 200.0), 60.0, spacing_s=10.0)
+    assert w[0] == (20.0, 80.0) and w[-1][1] <= 199.0

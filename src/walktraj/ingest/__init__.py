@@ -90,8 +90,10 @@ def _check_head(label, head: bytes) -> str:
     """First line of a file, after the checks every format shares."""
     if not head.strip():
         raise LogFormatError(label, f"file is empty; {_supported()}")
+    if head.startswith(b"PK\x03\x04"):
+        raise LogFormatError(label, "a damaged or incomplete zip (no central directory); download or export it again")
     if looks_binary(head):
-        raise LogFormatError(label, f"binary data, not a text log (starts {quote(head[:16])}); {_supported()}")
+        raise LogFormatError(label, f"binary data, not a text log (first bytes {head[:8].hex(' ')}); {_supported()}")
     if b"\n" not in head and len(head) >= HEAD_BYTES:
         raise LogFormatError(label, f"first line is longer than {HEAD_BYTES} bytes (starts "
                                     f"{quote(_first_line(head[:200]), 40)}): not a log; {_supported()}", line=1)

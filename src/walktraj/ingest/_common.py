@@ -216,13 +216,13 @@ class Container:
                 names.append(p.name)
             elif p.is_dir():
                 names += [f"{p.name}/{q.name}" for q in p.iterdir() if q.is_file()]
-        return cls(root, names, lambda n: (root / n).read_bytes(), "/")
+        return cls(root, names, _file_reader(root), "/")
 
     @classmethod
     def from_files(cls, root, names) -> "Container":
         """Named files of a folder (those that exist)."""
         root = Path(root)
-        return cls(root, [n for n in names if (root / n).is_file()], lambda n: (root / n).read_bytes(), "/")
+        return cls(root, [n for n in names if (root / n).is_file()], _file_reader(root), "/")
 
     @classmethod
     def from_zip(cls, path) -> "Container":
@@ -235,9 +235,9 @@ class Container:
         except zipfile.BadZipFile as e:
             raise LogFormatError(path, f"not a readable zip ({e})") from None
 
-        def read(n):
-            with zipfile.ZipFile(path) as z:
-                return z.read(n)
+        def read(n, size=-1):
+            with zipfile.ZipFile(path) as z, z.open(n) as f:
+                return f.read(size)
 
         return cls(path, names, read, "!")
 
@@ -249,7 +249,8 @@ class Container:
         return self._reader(name)
 
     def head(self, name: str, n: int = 4096) -> bytes:
-        return self.read(name)[:n]
+        """The first ``n`` bytes of a member (without reading or unzipping the rest)."""
+        return self._reader(name, n)
 
     def find(self, basename: str, folder: str | None = None) -> str | None:
         """Member named ``basename`` (case-insensitive), in ``folder`` when given, else the shallowest."""
@@ -262,6 +263,14 @@ class Container:
         return _parent(name)
 
 
+def _file_reader(root: Path):
+    def read(n, size=-1):
+        with open(root / n, "rb") as f:
+            return f.read(size)
+
+    return read
+
+
 def _parent(name: str) -> str:
     return name.rsplit("/", 1)[0] if "/" in name else ""
 
@@ -270,31 +279,42 @@ def read_csv_text(label, raw: bytes, repairs: list[Repair], *, what: str = "CSV"
                   header="infer", names=None, comment=None, decimal: str = ".") -> pd.DataFrame:
     """One CSV's bytes as a frame, with a cut-off last line dropped and reported.
 
-    Raises :class:`LogFormatError` for an empty file or a malformed table. The frame's index is
-    the data row number (0 = first row after the header), so ``numeric(..., header_lines=h)``
-    names file lines.
+    Raises :class:`LogFormatError` for an empty file, binary data or a malformed table. The frame's
+    index is the data row number (0 = first row after the header), so
+    ``numeric(..., header_lines=h)`` names file lines. Parsed from the bytes (pandas' C reader);
+    only the first and last lines are decoded here.
     """
-    if not raw.strip():
+    import io
+    import re
+
+    if not raw or raw.isspace():
         raise LogFormatError(label, f"file is empty (expected a {what})")
     if looks_binary(raw[:HEAD_BYTES]):
-        raise LogFormatError(label, f"binary data, not a {what} (starts {quote(raw[:16])})")
-    text = decode(label, raw)
-    if truncated_tail(text, sep if sep != r"\s+" else None, header if isinstance(header, int) else 0):
-        nline = text.count("\n") + 1
-        text = text[: text.rfind("\n") + 1]
-        repairs.append(Repair("file", "truncated-last-line", 1,
-                              f"line {nline} of {Path(str(label).replace('!', '/')).name} ends early "
-                              "(a write cut off); dropped"))
-    import io
-
+        raise LogFormatError(label, f"binary data, not a {what} (first bytes {raw[:8].hex(' ')})")
+    hidx = header if isinstance(header, int) else 0
+    cut = raw.rfind(b"\n")
+    if not raw.endswith(b"\n") and cut >= 0:
+        head_text = raw[: min(len(raw), HEAD_BYTES)].decode("utf-8", errors="replace")
+        tail_text = raw[cut + 1:].decode("utf-8", errors="replace")
+        if truncated_tail(head_text.split("\n", hidx + 1)[hidx] + "\n" + tail_text,
+                          sep if sep != r"\s+" else None, 0):
+            nline = raw.count(b"\n") + 1
+            raw = raw[: cut + 1]
+            repairs.append(Repair("file", "truncated-last-line", 1,
+                                  f"line {nline} of {Path(str(label).replace('!', '/')).name} ends early "
+                                  "(a write cut off); dropped"))
+    kw = dict(sep=sep, header=header, names=names, comment=comment, skipinitialspace=True,
+              low_memory=False, decimal=decimal)
     try:
-        return pd.read_csv(io.StringIO(text), sep=sep, header=header, names=names, comment=comment,
-                           skipinitialspace=True, low_memory=False, decimal=decimal)
+        try:
+            return pd.read_csv(io.BytesIO(raw), encoding="utf-8-sig", **kw)
+        except UnicodeDecodeError:
+            return pd.read_csv(io.BytesIO(raw), encoding="latin-1", **kw)  # old exports' "°", "µ"
     except pd.errors.EmptyDataError:
         raise LogFormatError(label, f"file is empty (expected a {what})") from None
     except pd.errors.ParserError as e:
         msg = str(e)
-        m = __import__("re").search(r"line (\d+)", msg)
+        m = re.search(r"line (\d+)", msg)
         raise LogFormatError(label, f"not a well-formed {what}: {msg[:160]}",
                              line=int(m.group(1)) if m else None) from None
 

@@ -38,7 +38,7 @@ import numpy as np
 import pandas as pd
 
 from ..walk import GPS, Accelerometer, Gyroscope, Magnetometer, Metadata, Repair, Walk
-from ._common import Container, LogFormatError, clean_times, decode, numeric, read_csv_text, require_columns
+from ._common import HEAD_BYTES, Container, LogFormatError, clean_times, numeric, read_csv_text, require_columns
 
 REQUIRED = ["time_s", "ax", "ay", "az"]
 GROUPS = {"accel": ["ax", "ay", "az"], "gyro": ["gx", "gy", "gz"], "mag": ["mx", "my", "mz"]}
@@ -62,14 +62,15 @@ def _split_comments(text: str) -> tuple[dict[str, str], int]:
 
 
 def is_plain(head: bytes) -> bool:
-    """True when a file starts (after ``#`` lines) with the walktraj-csv header ``time_s,ax,ay,az``."""
+    """True when a file starts (after ``#`` lines) with a walktraj-csv header (``time_s`` then ax/ay/az ...)."""
     text = head.decode("utf-8", errors="replace").lstrip("\ufeff")
     _, n = _split_comments(text)
     lines = text.split("\n", n + 1)
     if len(lines) <= n:
         return False
     cols = [c.strip() for c in lines[n].rstrip("\r").split(",")]
-    return all(c in cols for c in REQUIRED) and cols[0] == "time_s"
+    # time_s first and any of ax, ay, az: a walktraj-csv (a missing axis is then reported by name)
+    return cols[0] == "time_s" and any(c in cols for c in REQUIRED[1:])
 
 
 def read_plain(c: Container, walk_name: str) -> Walk:
@@ -84,8 +85,7 @@ def read_plain(c: Container, walk_name: str) -> Walk:
     label = c.label(walk_name)
     raw = c.read(walk_name)
     repairs: list[Repair] = []
-    text = decode(label, raw)
-    info, ncomment = _split_comments(text)
+    info, ncomment = _split_comments(raw[:HEAD_BYTES].decode("utf-8", errors="replace").lstrip("\ufeff"))
     df = read_csv_text(label, raw, repairs, what="walktraj-csv walk.csv", comment=None,
                        header=ncomment)  # header row after the comment lines
     require_columns(label, df, REQUIRED, "walktraj-csv walk.csv")

@@ -26,7 +26,7 @@ import pandas as pd
 from ..walk import (G0, GPS, Accelerometer, Attitude, Gyroscope, Magnetometer, Metadata,
                     PhoneHeading, Pedometer, Repair, Walk)
 from ._common import (LogFormatError, clean_times, collapse_repeats, drop_truncated_last_row,
-                      numeric, require_columns)
+                      numeric, read_csv_text, require_columns)
 
 INVALID = -9999.0
 REQUIRED = ["loggingTime", "accelerometerTimestamp_sinceReboot", "accelerometerAccelerationX",
@@ -49,18 +49,18 @@ def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
     fileobj : file-like, optional
         Read from here instead of ``path`` (a member of a zip).
     """
-    src = fileobj if fileobj is not None else path
     label = f"{path}!{name}" if name else str(path)
-    try:
-        df = pd.read_csv(src, low_memory=False)
-    except pd.errors.EmptyDataError:
-        raise LogFormatError(label, "file is empty (expected a SensorLog CSV header)") from None
-    except pd.errors.ParserError as e:
-        raise LogFormatError(label, f"not a well-formed CSV: {e}") from None
+    if fileobj is not None:
+        raw = fileobj.read()
+    else:
+        with open(path, "rb") as f:
+            raw = f.read()
+    repairs: list[Repair] = []
+    # a last line cut off mid-write (fewer fields than the header) is dropped and reported here
+    df = read_csv_text(label, raw, repairs, what="SensorLog CSV")
     v5 = any(_UNIT.search(c) for c in df.columns)
     df.columns = [_UNIT.sub("", c) for c in df.columns]
     require_columns(label, df, REQUIRED, "SensorLog")
-    repairs: list[Repair] = []
     if df.empty:
         raise LogFormatError(label, "no data rows after the header")
     df = drop_truncated_last_row(label, df, REQUIRED, repairs)

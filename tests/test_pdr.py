@@ -55,3 +55,49 @@ def test_speed_held_until_next_step_and_zero_outside_walking():
     v = pdr.speed_at(np.array([0.5, 1.5, 2.5, 9.0]), np.array([1.0, 2.0]), np.array([1.0, 2.0]),
                      walking=[(0.9, 5.0)])
     assert np.allclose(v, [0.0, 1.0, 2.0, 0.0])
+
+
+def rotating_walk(rate_deg_s=3.0, bias_rad_s=0.01, duration_s=200.0, fs=50.0, h0=30.0, seed=0):
+    """A level phone turning clockwise at ``rate_deg_s`` with a z gyro bias, and a noisy compass."""
+    from types import SimpleNamespace
+
+    from walktraj.walk import G0, Accelerometer, Gyroscope, Metadata, Walk
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(0, duration_s, 1 / fs)
+    n = len(t)
+    acc = np.tile([0.0, 0.0, G0], (n, 1)) + rng.normal(0, 0.02, (n, 3))
+    gyro = np.zeros((n, 3))
+    gyro[:, 2] = -np.radians(rate_deg_s) + bias_rad_s  # clockwise seen from above = negative z
+    walk = Walk(source="synthetic", meta=Metadata(format="synthetic"), accel=Accelerometer(t=t, xyz=acc),
+                gyro=Gyroscope(t=t, xyz=gyro))
+    truth = np.mod(h0 + rate_deg_s * t, 360.0)
+    tc = t[::10]
+    compass = SimpleNamespace(t=tc, true_deg=np.mod(truth[::10] + rng.normal(0, 5.0, len(tc)), 360.0),
+                              disturbed=np.zeros(len(tc), bool), calibration="synthetic")
+    return walk, truth, compass
+
+
+def test_blend_heading_follows_truth_despite_gyro_bias():
+    from walktraj.angles import angdiff
+
+    walk, truth, compass = rotating_walk()
+    h = pdr.pdr_heading(walk, "blend", compass)
+    err = angdiff(np.interp(walk.accel.t, h.t, np.unwrap(h.heading_deg, period=360)), truth)
+    assert np.sqrt(np.mean(err[500:-500] ** 2)) < 3.0  # edges aside, within the compass noise / sqrt(n)
+
+
+def test_gyro_heading_with_constant_offset_drifts_by_the_bias():
+    from walktraj.angles import angdiff
+
+    walk, truth, compass = rotating_walk()
+    h = pdr.pdr_heading(walk, "gyro", compass)
+    err = angdiff(np.interp(walk.accel.t, h.t, np.unwrap(h.heading_deg, period=360)), truth)
+    drift = np.degrees(0.01) * 200.0  # bias x duration
+    assert np.isclose(np.ptp(err), drift, rtol=0.1)
+
+
+def test_heading_without_compass_is_relative():
+    walk, _, _ = rotating_walk()
+    h = pdr.pdr_heading(walk, "blend", None)
+    assert not h.absolute and np.isclose(h.heading_deg[0] % 360, 0.0, atol=1.0)

@@ -10,6 +10,8 @@ instead, since phone logs are not evenly sampled.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .angles import interp_angle
@@ -118,3 +120,99 @@ def thesis_xy(track: Track) -> tuple[np.ndarray, np.ndarray]:
 def closure_error_m(track: Track) -> float:
     """Distance (m) between a track's first and last point (0 for a perfectly closed loop)."""
     return float(np.hypot(track.east_m[-1] - track.east_m[0], track.north_m[-1] - track.north_m[0]))
+
+
+@dataclass
+class PdrHeading:
+    """The heading dead reckoning uses, and how it was made.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Times (s).
+    heading_deg : ndarray, shape (n,)
+        Degrees clockwise from north (or from the start direction when ``absolute`` is False).
+    offset_deg : float
+        Constant added to the gyro heading (degrees).
+    absolute : bool
+        True when the offset came from a compass (the track is north-up), False for a relative one.
+    source : str
+        One sentence: which gyro heading, which offset.
+    """
+
+    t: np.ndarray
+    heading_deg: np.ndarray
+    offset_deg: float
+    absolute: bool
+    source: str
+
+
+#: Crossover period (s) of the gyro/compass blend: turns (a few seconds) come from the gyro, the
+#: direction over longer times from the compass. At the thesis walk's residual gyro drift of about
+#: 0.5 deg/s (the program's "magic" 0.0085 rad/s) the gyro alone is off by 10 degrees after 20 s,
+#: more than the compass' median error against the GPS course there (chapter 3), so the compass
+#: must take over on that time scale.
+BLEND_PERIOD_S = 20.0
+
+
+def pdr_heading(walk, method: str = "blend", compass=None, bias_rad_s=None) -> PdrHeading:
+    """Heading for dead reckoning from chapter 2's gyro attitude and chapter 3's compass.
+
+    The turns come from chapter 2's tilt-compensated gyro attitude (:func:`walktraj.attitude.ahrs`:
+    gyro and accelerometer, no magnetometer), which follows the phone's rotation about the vertical
+    however it is held. The direction comes from chapter 3's compass
+    (:func:`walktraj.magnetometer.compass_heading`, true north), samples flagged as disturbed left out.
+
+    Parameters
+    ----------
+    walk : Walk
+        Needs ``gyro``; ``mag`` for an absolute heading.
+    method : {"blend", "gyro", "compass"}
+        "blend": gyro plus the zero-phase low-pass (crossover :data:`BLEND_PERIOD_S`) of
+        (compass - gyro), a complementary filter without delay; "gyro": the gyro heading turned
+        by one constant, the circular median of (compass - gyro) over the walk, so the compass
+        cannot bend the track but gyro drift can; "compass": the compass alone. Without a usable
+        compass every method falls back to the gyro relative to the phone's first direction.
+    compass : CompassHeading, optional
+        Chapter 3's compass heading; computed here when None and the walk has a magnetometer.
+    bias_rad_s : array_like, shape (3,), optional
+        Gyro bias (rad/s) removed first (e.g. from a calibration log or stillness).
+
+    Returns
+    -------
+    PdrHeading
+    """
+    from . import attitude, filters
+    from .angles import angdiff, wrap360
+
+    if method not in ("blend", "gyro", "compass"):
+        raise ValueError(f"method must be 'blend', 'gyro' or 'compass', not {method!r}")
+    est = attitude.ahrs(walk, bias_rad_s=bias_rad_s)
+    gyro = est.heading_deg
+    if compass is None and walk.mag is not None:
+        from . import magnetometer
+
+        try:
+            compass = magnetometer.compass_heading(walk)
+        except ValueError:
+            compass = None
+    ok = None if compass is None else np.isfinite(compass.true_deg) & ~np.asarray(compass.disturbed, dtype=bool)
+    if ok is None or ok.sum() < 10:
+        return PdrHeading(est.t, gyro, 0.0, False, "gyro (chapter 2 AHRS) relative to the first direction: no usable compass")
+    cname = f"compass (chapter 3, {compass.calibration} calibration)"
+    if method == "compass":
+        return PdrHeading(compass.t[ok], compass.true_deg[ok], 0.0, True, cname)
+    d = angdiff(compass.true_deg[ok], interp_angle(compass.t[ok], est.t, gyro))
+    r = np.radians(d)
+    mean = np.degrees(np.arctan2(np.sin(r).mean(), np.cos(r).mean()))
+    off = float(mean + np.median(angdiff(d, mean)))  # circular median of compass - gyro
+    if method == "gyro":
+        return PdrHeading(est.t, wrap360(gyro + off), off, True,
+                          f"gyro (chapter 2 AHRS) turned by {off:.1f} deg, the circular median of {cname} minus gyro")
+    # Blend: the difference compass - gyro, unwrapped around the constant offset, on the gyro's
+    # times, low-passed forward and backward (no delay) and added back to the gyro.
+    diff = off + np.interp(est.t, compass.t[ok], angdiff(d, off))
+    fs = float(1.0 / np.median(np.diff(est.t)))
+    smooth = filters.zero_phase_lowpass(diff, fs, 1.0 / BLEND_PERIOD_S, order=2)
+    return PdrHeading(est.t, wrap360(gyro + smooth), off, True,
+                      f"gyro (chapter 2 AHRS) + {cname}, complementary blend, crossover {BLEND_PERIOD_S:g} s")

@@ -4,7 +4,9 @@ title: "Walking trajectories from smartphone sensors: a reproducible companion"
 author: "The walktraj contributors, after Li Yang (2015)"
 copyright: "2026"
 only_build_toc_files: true
-exclude_patterns: [".venv/*", "_build/*", "src/*", "tests/*", "data/*", "benchmarks/*", "out/*", "**.ipynb_checkpoints"]
+# Dot-folders hold caches (e.g. .cache/browser-assets with its own README.md files), never pages.
+exclude_patterns: [".venv/*", "_build/*", "src/*", "tests/*", "data/*", "benchmarks/*", "out/*", "**.ipynb_checkpoints",
+                   ".*/*", "**/node_modules/*"]
 
 execute:
   execute_notebooks: force

@@ -259,7 +259,7 @@ def thesis_position(t_s, heading_deg, speed_mps, gps_t_s=None, gps_east_m=None, 
 
 def thesis_smoothing(east_m, north_m, t_s, gps_t_s=None, gps_east_m=None, gps_north_m=None, *,
                      passes: int = 15, alpha: float = 0.8, gps_weight: float = 0.7,
-                     max_fix_age_s: float = MAX_FIX_AGE_S):
+                     max_fix_age_s: float = MAX_FIX_AGE_S, circular: bool = True):
     """The program's post-smoothing of the fused track (figure 6.3.2's red line).
 
     First ``passes`` passes of ``x_i = alpha x_i + (1 - alpha) x_(i-1)`` (the program's neighbour
@@ -268,14 +268,25 @@ def thesis_smoothing(east_m, north_m, t_s, gps_t_s=None, gps_east_m=None, gps_no
     sample (skipped where that fix is older than ``max_fix_age_s``). The second step pulls the track
     70 % of the way onto the GPS: the "fused" red line is mostly GPS.
 
+    ``circular=True`` is the program's circular shift, which mixes the first samples with the last
+    ones (the smoothed track starts near where the walk ended); ``circular=False`` repeats the first
+    sample instead.
+
     Returns
     -------
     east_m, north_m : ndarray
     """
     from .filters import thesis_program_filter
 
-    e = thesis_program_filter(np.asarray(east_m, dtype=float), alpha, passes)
-    n = thesis_program_filter(np.asarray(north_m, dtype=float), alpha, passes)
+    e = np.asarray(east_m, dtype=float)
+    n = np.asarray(north_m, dtype=float)
+    if circular:
+        e = thesis_program_filter(e, alpha, passes)
+        n = thesis_program_filter(n, alpha, passes)
+    else:
+        for _ in range(passes):
+            e = alpha * e + (1.0 - alpha) * np.r_[e[:1], e[:-1]]
+            n = alpha * n + (1.0 - alpha) * np.r_[n[:1], n[:-1]]
     if gps_t_s is None or not len(gps_t_s) or gps_weight <= 0:
         return e, n
     t = np.asarray(t_s, dtype=float)
@@ -949,7 +960,8 @@ class TrackResult:
 def run_track(walk, method: str = "ekf", gyro_calibration=None, compass_calibration=None,
               gps_outages=(), sources: WalkSources | None = None) -> TrackResult:
     """A walk's track by ``method``: "pdr" (gyro dead reckoning), "thesis" (the thesis' final run:
-    GPS speed, phone heading, 0.8/0.8, smoothed as its program did) or "ekf".
+    GPS speed, phone heading, 0.8/0.8, smoothed as its program did but without the circular wrap
+    of its filter) or "ekf".
 
     Parameters
     ----------
@@ -980,7 +992,9 @@ def run_track(walk, method: str = "ekf", gyro_calibration=None, compass_calibrat
         tr = pdr_track(src)
     elif method == "thesis":
         r = run_thesis(src, THESIS_FINAL, keep)
-        e, n = thesis_smoothing(r.east_m, r.north_m, r.t, src.gps_t[keep], src.gps_e[keep], src.gps_n[keep])
+        # the program's smoothing, without its circular wrap (which drags the start to the end)
+        e, n = thesis_smoothing(r.east_m, r.north_m, r.t, src.gps_t[keep], src.gps_e[keep], src.gps_n[keep],
+                                circular=False)
         tr = Track(r.t, e, n, "thesis fusion", origin)
         details.update(heading_updates=int(len(r.heading_updates)), position_updates=int(len(r.position_updates)),
                        thesis_notes=r.params["notes"], config=r.params["config"])

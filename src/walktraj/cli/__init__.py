@@ -11,7 +11,7 @@ import importlib
 import sys
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMANDS = ["info", "fetch", "process", "batch", "add", "steps", "heading"]
+COMMANDS = ["info", "fetch", "process", "batch", "add", "steps", "heading", "track"]
 
 
 class UserError(Exception):

@@ -1,0 +1,148 @@
+"""``walktraj track LOG [--method pdr|thesis|ekf] ...``: a walk's trajectory, as a map, files or JSON.
+
+``--gps-outage START_S:END_S`` (repeatable, several per flag) withholds the GPS fixes in those
+spans (seconds from the log's first sample) from the fusion. ``--json`` prints one object with
+``method``, ``distance_m`` and ``track``, a list of ``[t_s, lat, lon]`` (empty when the log has no
+GPS fix to put the track on the earth; ``track_enu`` then holds ``[t_s, east_m, north_m]``).
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from . import UserError
+
+
+def outage(text: str) -> tuple[float, float]:
+    """``START_S:END_S`` in seconds, 0 <= start < end."""
+    import argparse
+
+    parts = text.split(":")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        a, b = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected START_S:END_S in seconds, e.g. 60:120, not {text!r}") from None
+    if not (math.isfinite(a) and math.isfinite(b)) or a < 0 or b <= a:
+        raise argparse.ArgumentTypeError(f"outage {text!r}: need 0 <= START_S < END_S")
+    return a, b
+
+
+def register(sub) -> None:
+    from ._options import add_trim_options
+
+    p = sub.add_parser("track", help="trajectory of a walk: gyro dead reckoning, the thesis' fusion or the EKF")
+    p.add_argument("log", help="log file, zip or folder")
+    p.add_argument("--method", choices=("pdr", "thesis", "ekf"), default="ekf",
+                   help="pdr: gyro + steps only; thesis: the thesis' fusion (GPS speed, phone heading, "
+                        "alpha 0.8); ekf: extended Kalman filter (default)")
+    p.add_argument("--gyro-calibration", type=Path, metavar="F", help="log of the phone lying still (gyro bias)")
+    p.add_argument("--compass-calibration", type=Path, metavar="F",
+                   help="log of the phone waved in a figure eight (magnetometer calibration)")
+    p.add_argument("--gps-outage", type=outage, nargs="+", action="extend", default=[], metavar="START_S:END_S",
+                   help="withhold the GPS fixes in this span (s from the log's first sample); repeatable")
+    p.add_argument("--map", type=Path, metavar="F.html", help="write a folium map (standalone HTML)")
+    p.add_argument("--geojson", type=Path, metavar="F", help="write the track as GeoJSON")
+    p.add_argument("--gpx", type=Path, metavar="F", help="write the track as GPX 1.1")
+    p.add_argument("--title", help="title shown on the map (default the log's file name)")
+    add_trim_options(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def _load_cal(path, what: str, stream: str):
+    from ..ingest import load
+
+    if path is None:
+        return None
+    w = load(path)
+    if getattr(w, stream) is None:
+        raise UserError(f"{path}: the {what} log has no {stream} stream")
+    return w
+
+
+def run(args) -> int:
+    from .. import export, fusion, maps
+    from ..ingest import load
+    from ..pipeline import trim_track
+
+    walk = load(args.log)
+    if walk.gyro is None or len(walk.gyro) < 2:
+        raise UserError(f"{args.log}: the log has no gyroscope stream, so no track can be dead-reckoned")
+    gcal = _load_cal(args.gyro_calibration, "gyro calibration", "gyro")
+    ccal = _load_cal(args.compass_calibration, "compass calibration", "mag")
+    try:
+        res = fusion.run_track(walk, args.method, gcal, ccal, gps_outages=args.gps_outage)
+    except ValueError as e:
+        raise UserError(f"{args.log}: {e}") from None
+    tr = res.track
+    title = args.title if args.title is not None else Path(args.log).name
+    wants_geo = args.map or args.geojson or args.gpx
+    if res.lat is None:
+        if wants_geo:
+            raise UserError(f"{args.log}: the log has no GPS fix, so the track cannot be put on a map or "
+                            "exported in latitude/longitude (use --json for the local east/north track)")
+        shown = None
+    else:
+        shown = trim_track(res.lat, res.lon, tr.t, args.trim_start, args.trim_end)
+    label = tr.label or args.method
+    if shown is not None:
+        layers = {label: (shown.lat, shown.lon, shown.t)}
+        if args.geojson:
+            export.write_geojson(args.geojson, layers, {"method": args.method, "source": str(args.log)})
+        if args.gpx:
+            export.write_gpx(args.gpx, layers, start_utc=walk.meta.start_utc, name=title)
+        if args.map:
+            gps = walk.gps if walk.gps is not None and len(walk.gps) else None
+            if gps is not None and (args.trim_start or args.trim_end):
+                g = trim_track(gps.lat, gps.lon, gps.t, args.trim_start, args.trim_end)
+                from .._pipeline_stages import _gps_subset
+
+                gps = _gps_subset(gps, g.keep)
+            note = f"method {args.method}"
+            if args.gps_outage:
+                note += "; GPS withheld " + ", ".join(f"{a:g}-{b:g} s" for a, b in args.gps_outage)
+            maps.save_map(maps.walk_map(title, gps=gps, tracks={label: (shown.lat, shown.lon)}, note=note), args.map)
+    if args.json:
+        out = {"method": args.method, "label": label, "distance_m": round(float(res.distance_m), 3),
+               "points": int(len(tr)), "georeferenced": res.lat is not None,
+               "origin": list(tr.origin) if tr.origin else None,
+               "track": ([[round(float(t), 3), round(float(a), 7), round(float(b), 7)]
+                          for t, a, b in zip(shown.t, shown.lat, shown.lon)] if shown is not None else []),
+               "details": _jsonable(res.details)}
+        if res.lat is None:
+            out["track_enu"] = [[round(float(t), 3), round(float(e), 3), round(float(n), 3)]
+                                for t, e, n in zip(tr.t, tr.east_m, tr.north_m)]
+        print(json.dumps(out))
+        return 0
+    print(f"{args.log}: {label}, {res.distance_m:.1f} m over {tr.t[-1] - tr.t[0]:.1f} s, {len(tr)} points")
+    d = res.details
+    print(f"  steps {d.get('steps')}, GPS fixes {d.get('gps_fixes')} ({d.get('gps_withheld')} withheld), "
+          f"gyro bias from {d.get('gyro_bias_source')}, initial heading {d.get('initial_heading_deg'):.1f} deg "
+          f"({d.get('initial_heading_source')})")
+    if args.method == "ekf":
+        print(f"  EKF: {d['gps_used']} GPS updates ({d['gps_rejected']} rejected), {d['compass_used']} compass "
+              f"updates ({d['compass_rejected']} rejected), final gyro bias {d['final_gyro_bias_rad_s']:+.4f} rad/s, "
+              f"step scale {d['final_step_scale']:.3f}")
+    for n in d.get("notes", []) + d.get("thesis_notes", []):
+        print(f"  note: {n}")
+    for what in ("map", "geojson", "gpx"):
+        if getattr(args, what):
+            print(f"  wrote {getattr(args, what)}")
+    return 0
+
+
+def _jsonable(x):
+    import numpy as np
+
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return None if not math.isfinite(float(x)) else float(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    return x

@@ -24,6 +24,7 @@ import argparse
 import hashlib
 import os
 import shlex
+import shutil
 import subprocess
 import sys
 import time
@@ -125,6 +126,9 @@ def browser_setup() -> None:
     installed by .ci/run); no browser is downloaded here. Anything further the browser tests
     need before pytest starts goes in this function.
     """
+    found = shutil.which("chromium") or shutil.which("chromium-browser")
+    step("browser for the browser tests")
+    print(f"    {found}" if found else "    no chromium on PATH (Debian/Ubuntu: apt-get install chromium)")
 
 
 def run_tests() -> None:

@@ -51,8 +51,9 @@ class ProcessOptions:
         Calibration logs (phone still; figure-eight), as the thesis' sets 1 and 2.
     step_length : "auto" or float
         Step length (m), or "auto" to estimate it per step.
-    method : "thesis" or "ekf"
-        Track method (see :func:`walktraj.fusion.run_track`).
+    method : "ekf" or "thesis"
+        Track method (see :func:`walktraj.fusion.run_track`); also picks the step detector
+        (chapter 4's default one for "ekf", the thesis' roll peaks for "thesis").
     trim_start_m, trim_end_m : float
         Path length (m) hidden at the start / end of every track on the map and in the exports.
     figures : bool
@@ -65,7 +66,7 @@ class ProcessOptions:
     gyro_calibration: Path | None = None
     compass_calibration: Path | None = None
     step_length: str | float = "auto"
-    method: str = "thesis"
+    method: str = "ekf"
     trim_start_m: float = 0.0
     trim_end_m: float = 0.0
     figures: bool = True

@@ -44,8 +44,10 @@ def add_processing_options(p) -> None:
                    help="log of the phone waved in a figure eight (magnetometer), as the thesis' set 2")
     p.add_argument("--step-length", type=step_length, default="auto", metavar="auto|METRES",
                    help="step length in metres, or auto to estimate it per step (default auto)")
-    p.add_argument("--method", choices=["thesis", "ekf"], default="thesis",
-                   help="track method: the thesis' fusion or the EKF (default thesis)")
+    p.add_argument("--method", choices=["thesis", "ekf"], default="ekf",
+                   help="ekf (default): the EKF with chapter 4's step detector, for a phone held any way; "
+                        "thesis: the thesis' fusion and roll-peak steps, as its program did them "
+                        "(meant for a level phone, top forward)")
     p.add_argument("--no-figures", action="store_true", help="skip the chapter figures (faster)")
     add_trim_options(p)
 

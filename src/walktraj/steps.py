@@ -768,3 +768,56 @@ def match_steps(times_s: np.ndarray, truth_s: np.ndarray, tol_s: float = 0.25) -
             offs.append(times_s[i] - truth_s[j])
     hits = len(offs)
     return hits, len(truth_s) - hits, len(times_s) - hits, np.array(offs)
+
+
+def summary_row(walk: Walk, truth: dict | None = None, walk_id: str = "") -> dict:
+    """One walk's line of the chapter's comparison table: counts by both detectors, the reference,
+    errors, and the distance by every step-length model.
+
+    Counts and distances are taken over the reference's window (the pedometer's update span) when
+    it has one, else over the whole log.
+
+    Parameters
+    ----------
+    walk : Walk
+    truth : dict, optional
+        The manifest's truth of the walk.
+    walk_id : str
+
+    Returns
+    -------
+    dict
+        Keys: walk, rate_hz, reference, reference_steps, thesis_steps, thesis_error_pct,
+        our_steps, our_error_pct, cadence_hz, walking_time_s, cadence_x_time, and distances (m):
+        thesis_0.7m (thesis count x 0.7 m), fixed_0.65m, fixed_0.7m, weinberg, weinberg_gps (our
+        steps), gps_m (smoothed good GPS), reference_m (pedometer or stated). NaN where unknown.
+    """
+    ref = reference_count(walk, truth)
+    win = ref.window_s if ref is not None else None
+    rt, rd = detect_steps(walk, "thesis"), detect_steps(walk, "default")
+    nt, nd = count_in(rt, win), count_in(rd, win)
+    inside = np.ones(rd.count, bool) if win is None else (rd.times_s > win[0]) & (rd.times_s <= win[1])
+    nan = float("nan")
+    err = (lambda n: 100.0 * (n - ref.count) / ref.count) if ref is not None and ref.count else (lambda n: nan)
+    fit = calibrate_weinberg(walk, rd)
+    gd = gps_distance(walk)
+    return {
+        "walk": walk_id or walk.source,
+        "rate_hz": float(walk.accel.rate_hz),
+        "reference": ref.kind if ref is not None else "none",
+        "reference_steps": ref.count if ref is not None else nan,
+        "thesis_steps": nt,
+        "thesis_error_pct": err(nt),
+        "our_steps": nd,
+        "our_error_pct": err(nd),
+        "cadence_hz": rd.cadence_hz,
+        "walking_time_s": rd.walking_time_s,
+        "cadence_x_time": rd.cadence_hz * rd.walking_time_s,
+        "thesis_0.7m": nt * THESIS_STEP_PROGRAM_M,
+        "fixed_0.65m": nd * THESIS_STEP_TEXT_M,
+        "fixed_0.7m": nd * THESIS_STEP_PROGRAM_M,
+        "weinberg": float(weinberg(rd.amplitude_mps2[inside]).sum()),
+        "weinberg_gps": float(weinberg(rd.amplitude_mps2[inside], fit.k).sum()) if fit is not None else nan,
+        "gps_m": gd.distance_m if gd is not None and gd.stretches else nan,
+        "reference_m": ref.distance_m if ref is not None else nan,
+    }

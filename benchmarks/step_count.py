@@ -1,0 +1,50 @@
+"""Step-count errors of the thesis' detector and ours on every walk with an independent count.
+
+Run: ``WALKTRAJ_DATA_MIRROR=../shared/data .venv/bin/python benchmarks/step_count.py``.
+Targets (issue 5): within 2 % of the foot-pad / stated truth on every ground-truth log; closer to
+the phone's pedometer than the thesis' detector on the others. Prints one line per walk and a
+PASS/FAIL per target; exits 1 when a target is missed.
+"""
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from walktraj import datasets, steps
+
+TRUTH_TOLERANCE_PCT = 2.0
+
+
+def main() -> int:
+    ok = True
+    print(f"{'walk':<24}{'rate Hz':>8}  {'reference':<10}{'ref':>6}{'thesis':>8}{'err %':>8}{'ours':>7}{'err %':>8}  target")
+    for wid in datasets.walk_ids():
+        walk = datasets.load(wid)
+        row = steps.summary_row(walk, datasets.entry(wid).truth, wid)
+        if row["reference"] == "none":
+            print(f"{wid:<24}{row['rate_hz']:>8.1f}  {'none':<10}{'-':>6}{row['thesis_steps']:>8}{'-':>8}{row['our_steps']:>7}{'-':>8}  (no reference)")
+            continue
+        te, oe = row["thesis_error_pct"], row["our_error_pct"]
+        if row["reference"] == "pedometer":
+            passed = abs(oe) < abs(te)
+            target = f"closer to pedometer than thesis: {'PASS' if passed else 'FAIL'}"
+        else:
+            passed = abs(oe) <= TRUTH_TOLERANCE_PCT
+            target = f"|err| <= {TRUTH_TOLERANCE_PCT:g} %: {'PASS' if passed else 'FAIL'}"
+        ok &= passed
+        print(f"{wid:<24}{row['rate_hz']:>8.1f}  {row['reference']:<10}{row['reference_steps']:>6}"
+              f"{row['thesis_steps']:>8}{te:>8.2f}{row['our_steps']:>7}{oe:>8.2f}  {target}")
+        if walk.reference_steps is not None:
+            for method in ("thesis", "default"):
+                r = steps.detect_steps(walk, method)
+                hits, miss, extra, off = steps.match_steps(r.times_s, walk.reference_steps.t)
+                med = f"{1000 * float(np.median(off)):.0f} ms" if len(off) else "-"
+                print(f"{'':<24}  per step ({method}): {hits} matched within 0.25 s, {miss} missed, "
+                      f"{extra} extra; median offset {med}")
+    print("all targets met" if ok else "SOME TARGETS MISSED")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

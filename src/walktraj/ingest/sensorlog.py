@@ -6,7 +6,8 @@
 
 SensorLog writes one row per accelerometer sample and repeats the latest GPS fix and heading on
 every row; these are collapsed back to one entry per real update by their own timestamps.
--9999 marks an invalid value.
+-9999 marks an invalid value (-> NaN); CoreLocation's negative speed, course, accuracies and headings
+mean "not determined" (-> NaN).
 
 Clocks: the IMU timestamps count seconds since the phone booted (``..._sinceReboot``) and
 the GPS and heading timestamps are UNIX seconds (``..._since1970``). The row's
@@ -110,9 +111,13 @@ def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
         t = col("locationHeadingTimestamp_since1970")
         k = collapse_repeats(t)
         th = from_unix(t[k])
-        walk_kw["heading"] = PhoneHeading(
-            th, col("locationTrueHeading")[k], col("locationMagneticHeading")[k],
-            col("locationHeadingAccuracy")[k] if "locationHeadingAccuracy" in df else np.full(len(k), np.nan))
+        def hcol(c):
+            # CLHeading: a negative heading or accuracy means "could not be determined"
+            v = col(c)[k] if c in df.columns else np.full(len(k), np.nan)
+            return np.where(v < 0, np.nan, v)
+
+        walk_kw["heading"] = PhoneHeading(th, hcol("locationTrueHeading"), hcol("locationMagneticHeading"),
+                                          hcol("locationHeadingAccuracy"))
         if "mag" not in walk_kw and has("locationHeadingX"):
             # The 2015 logs have no raw magnetometer columns: CLHeading's x/y/z (µT) is the field.
             m = np.column_stack([col(f"locationHeading{a}") for a in "XYZ"])

@@ -4,6 +4,7 @@ format: jb-book
 root: book/intro
 chapters:
 - file: chapters/01_ingest
+- file: chapters/02_filters_attitude
 - file: book/gallery
 - file: book/your_walk
 - file: book/references

@@ -122,7 +122,7 @@ def interval_histogram(t: np.ndarray, title: str, marks: dict[str, float] | None
     """
     dt = np.diff(np.asarray(t, dtype=float))
     fig, ax = plt.subplots(figsize=(7, 3.5), layout="constrained")
-    hi = max(float(np.max(dt)) if len(dt) else 1.0, *(marks or {}).values())
+    hi = max([float(np.max(dt)) if len(dt) else 1.0, *(marks or {}).values()])
     ax.hist(dt, bins=np.linspace(0, hi * 1.05, 60), color="0.4")
     for k, (label, v) in enumerate((marks or {}).items()):
         ax.axvline(v, color=f"C{k + 1}", ls="--", label=label)

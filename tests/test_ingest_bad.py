@@ -1,6 +1,7 @@
 """Bad input: every failure is a LogFormatError naming file, line or column and what was expected,
 or a repair counted in walk.repairs. Crafted files are tiny and synthetic (written to tmp_path)."""
 import zipfile
+from pathlib import Path
 from datetime import datetime, timezone
 
 import numpy as np
@@ -287,3 +288,36 @@ def test_sensorlog_2015_crafted(tmp_path):
     assert len(w.gps) == 3 and np.isnan(w.gps.course_deg[0]) and np.allclose(w.gps.course_deg[1:], 90)
     assert np.allclose(w.gps.t, [-0.1, 0.05, 0.2], atol=1e-6)  # clocks aligned through loggingTime
     assert np.allclose(w.gyro.t, -0.01 + 0.05 * np.arange(9))
+
+
+def test_folder_with_several_logs_is_ambiguous(tmp_path):
+    write(tmp_path, "a.csv", sensorlog_2015(4))
+    write(tmp_path, "b.csv", sensorlog_2015(5))
+    with pytest.raises(LogFormatError, match="holds 2 logs"):
+        walktraj.load(tmp_path)
+
+
+@pytest.mark.parametrize("name", ["thesis-2015/2015-05-21_13-10-50.csv", "thesis-2015/SensorSendFile_SampleDataQt.txt",
+                                  "phyphox-android-loop/Location.csv"])
+def test_corrupted_real_logs_load_or_raise_log_format_error(tmp_path, name):
+    """Seeded damage (cut, flipped byte, inserted junk line, deleted bytes): never another exception."""
+    from test_ingest_real import DATA
+
+    raw = (DATA / name).read_bytes()
+    rng = np.random.default_rng(3)
+    for trial in range(40):
+        b, i = bytearray(raw), int(rng.integers(0, len(raw)))
+        if trial % 4 == 0:
+            b = b[: int(rng.integers(1, 5000))]
+        elif trial % 4 == 1:
+            b[i] = int(rng.integers(0, 256))
+        elif trial % 4 == 2:
+            b[i:i] = b"abc,,\n"
+        else:
+            b = b[:i] + b[i + int(rng.integers(1, 500)):]
+        p = write(tmp_path, Path(name).name, bytes(b), mode="wb")
+        try:
+            walktraj.load(p)
+            pass
+        except LogFormatError as e:
+            assert str(p) in str(e) and len(str(e)) < 1000

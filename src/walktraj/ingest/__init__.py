@@ -140,7 +140,8 @@ def _load_container(c: Container, p: Path) -> Walk:
     plain = c.find("walk.csv")
     if plain and is_plain(c.head(plain, HEAD_BYTES)):
         return read_plain(c, plain)
-    # one log file inside (SensorLog zips hold one CSV)
+    # one log file inside (SensorLog zips hold one CSV); several logs are ambiguous
+    found = []
     for name in c.names:
         if not name.lower().endswith((".csv", ".txt")):
             continue
@@ -148,6 +149,13 @@ def _load_container(c: Container, p: Path) -> Walk:
         if not head.strip() or looks_binary(head):
             continue
         line = _first_line(head)
+        if is_sensorlog_header(line) or is_qt_header(line) or is_oxford_validation(head):
+            found.append((name, line, head))
+    if len(found) > 1:
+        raise LogFormatError(p, f"{kind} holds {len(found)} logs ({', '.join(n for n, _, _ in found[:6])}"
+                                f"{' ...' if len(found) > 6 else ''}); load one of them")
+    if found:
+        name, line, head = found[0]
         if is_sensorlog_header(line):
             import io
 
@@ -155,8 +163,7 @@ def _load_container(c: Container, p: Path) -> Walk:
                 else read_sensorlog(p / name)
         if is_qt_header(line):
             return read_qtapp(c.label(name), c.read(name))
-        if is_oxford_validation(head):
-            return read_oxford_validation(c.label(name), c.read(name))
+        return read_oxford_validation(c.label(name), c.read(name))
     listed = ", ".join(c.names[:8]) + (" ..." if len(c.names) > 8 else "")
     raise LogFormatError(p, f"{kind} holds no log of a known format (files: {listed or 'none'}); {_supported()}")
 

@@ -81,6 +81,8 @@ def read_qtapp(path, raw: bytes | None = None) -> Walk:
         repairs.append(Repair("file", "truncated-last-line", 1,
                               f"line {int(body.index[-1]) + 1} ends early (a write cut off); dropped"))
         cells, body, short = cells.iloc[:-1], body.iloc[:-1], short.iloc[:-1]
+    if body.empty:
+        raise LogFormatError(label, "no complete data row after the header")
     if short.any():
         i = int(np.flatnonzero(short.to_numpy())[0])
         raise LogFormatError(label, f"expected {len(header)} tab-separated fields, found "

@@ -154,7 +154,7 @@ def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
                                               f"{df['motionAttitudeReferenceFrame'].dropna().iloc[0] if 'motionAttitudeReferenceFrame' in df and df['motionAttitudeReferenceFrame'].notna().any() else 'unknown'})")
 
     if has("pedometerNumberofSteps") and has("pedometerEndDate"):
-        end = pd.to_datetime(df["pedometerEndDate"], errors="coerce", utc=True, format="ISO8601")
+        end = _to_datetime(label, df["pedometerEndDate"], True, "pedometerEndDate")
         t_end = (end - pd.Timestamp(0, tz="UTC")).dt.total_seconds().to_numpy()
         k = collapse_repeats(t_end)
         dist = col("pedometerDistance")[k] if "pedometerDistance" in df else np.full(len(k), np.nan)
@@ -177,7 +177,7 @@ def _logging_time_unix(label, df, col):
     """``loggingTime`` as UNIX seconds, and a note on how its time zone was known."""
     s = df["loggingTime"].astype(str)
     has_zone = s.str.contains(r"[+-]\d\d:\d\d$|Z$", regex=True).iloc[0]
-    parsed = pd.to_datetime(s, errors="coerce", utc=has_zone, format="ISO8601")
+    parsed = _to_datetime(label, s, has_zone, "loggingTime")
     bad = parsed.isna().to_numpy()
     if bad.all():
         raise LogFormatError(label, f"expected a date and time, found {s.iloc[0]!r}", line=2, column="loggingTime")
@@ -197,3 +197,22 @@ def _logging_time_unix(label, df, col):
                 return naive - zone, (f"loggingTime is local time without a zone; UTC{zone / 3600:+.2f} h "
                                       f"recovered from {ref}")
     return naive, "loggingTime has no zone and no UNIX timestamps to recover it: taken as UTC"
+
+
+def _to_datetime(label, s: pd.Series, utc: bool, column: str) -> pd.Series:
+    """ISO 8601 strings as datetimes (NaT where unparseable); a year pandas cannot hold is an error."""
+    def fail(bad):
+        i = int(np.flatnonzero(bad)[0]) if bad.any() else 0
+        raise LogFormatError(label, f"expected a date and time, found {str(s.iloc[i])[:40]!r}",
+                             line=i + 2, column=column) from None
+
+    try:
+        parsed = pd.to_datetime(s, errors="coerce", utc=utc, format="ISO8601")
+    except (pd.errors.OutOfBoundsDatetime, OverflowError, ValueError):
+        year = pd.to_numeric(s.astype(str).str.strip().str[:4], errors="coerce")
+        fail(~year.between(1678, 2261).to_numpy() & s.notna().to_numpy())
+    # pandas may pick a coarser unit for far-off years; only 1678-2261 fit the ns arithmetic below
+    far = (parsed.notna() & ~parsed.dt.year.between(1678, 2261)).to_numpy()
+    if far.any():
+        fail(far)
+    return parsed

@@ -253,3 +253,13 @@ def test_suite_short_walks_are_short():
     cfgs = S.suite(3, duration_s=90.0)
     durs = [S.simulate_walk(c).duration_s for c in cfgs]
     assert all(60.0 < d < 140.0 for d in durs)
+
+
+def test_write_suite_writes_loadable_logs_with_truth(tmp_path):
+    items = S.write_suite(tmp_path, S.suite(3, duration_s=40.0))
+    assert [it["style"] for it in items] == ["2015", "v5", "v5"]  # 17.2 Hz as the thesis' 2015 logs
+    for it in items:
+        w = walktraj.load(it["log"])
+        assert np.isclose(w.accel.rate_hz, it["config"].rate_hz, rtol=2e-3)
+        assert S.truth_of(it["log"]).step_count == it["truth"].step_count
+        assert walktraj.load(it["compass_calibration"]).duration_s > 20.0

@@ -1152,6 +1152,38 @@ def suite(n: int = 12, duration_s: float | None = None, seed: int = 2015) -> lis
     return out
 
 
+def write_suite(folder, configs=None, style: str = "auto", calibration: bool = True) -> list[dict]:
+    """Write a suite of synthetic walks (logs, calibration logs and truth files) into ``folder``.
+
+    Parameters
+    ----------
+    folder : path-like
+    configs : list of SimConfig, optional
+        Default :func:`suite` ``(12)``.
+    style : {"auto", "2015", "v5"}
+        "auto": the 17.2 Hz walks as 2015-style logs (the thesis' iPhone 5s), the others as v5.
+    calibration : bool
+        Also write each walk's gyro- and compass-calibration logs.
+
+    Returns
+    -------
+    list of dict
+        One per walk: ``config``, ``style``, ``log``, ``gyro_calibration``, ``compass_calibration``
+        (paths, None when not written) and ``truth`` (:class:`Truth`).
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    out = []
+    for cfg in configs if configs is not None else suite(12):
+        st = style if style != "auto" else ("2015" if cfg.rate_hz < 20 else "v5")
+        sim = simulate_walk(cfg)
+        log = write_sensorlog(sim, folder / f"{cfg.name}.csv", style=st)
+        cal = write_calibration_logs(cfg, folder, style=st) if calibration else {}
+        out.append({"config": cfg, "style": st, "log": log, "gyro_calibration": cal.get("gyro_calibration"),
+                    "compass_calibration": cal.get("compass_calibration"), "truth": sim.truth})
+    return out
+
+
 def _route(rng, speed, duration_s):
     """A random route with straight stretches, turns both ways of several sizes, one U-turn and
     standing pauses, about ``duration_s`` long (None: ~270 s)."""

@@ -318,6 +318,5 @@ def test_corrupted_real_logs_load_or_raise_log_format_error(tmp_path, name):
         p = write(tmp_path, Path(name).name, bytes(b), mode="wb")
         try:
             walktraj.load(p)
-            pass
         except LogFormatError as e:
             assert str(p) in str(e) and len(str(e)) < 1000

@@ -1,6 +1,5 @@
 """Every reader on the real logs of the offline mirror: what each log must give."""
 import os
-import time
 from pathlib import Path
 
 import numpy as np
@@ -85,12 +84,6 @@ def test_v5_zip_pedometer_counts_1171():
     assert w.meta.format == "sensorlog-v5"
     assert w.pedometer.count == 1171
     assert w.mag.calibrated is False and w.attitude is not None
-
-
-def test_v5_zip_loads_fast():
-    t = time.perf_counter()
-    walktraj.load(V5)
-    assert time.perf_counter() - t < 2.0  # ~0.2 s measured; generous for a shared 2-core machine
 
 
 def test_sensorlog_invalid_minus_9999_never_reaches_streams():

@@ -158,13 +158,31 @@ def test_integrate_yaw_rejects_nan():
 
 
 def test_thesis_yaw_uses_first_interval_and_flips():
-    t = np.array([0.0, 0.05, 0.2, 0.3])  # later intervals differ: the program ignores them
+    t = np.array([0.0, 0.05, 0.09, 0.155])  # later intervals differ: the program ignores them
     gz = np.full(4, np.radians(10.0))
     ty = A.thesis_yaw(t, gz, bias_z=0.0, magic=0.0, initial_true_heading_deg=100.0)
     assert ty.dt_s == 0.05
     assert np.allclose(ty.yaw_deg, 0.5 * np.arange(1, 5))
     assert np.allclose(ty.heading_raw_deg, 360 - 0.5 * np.arange(1, 5) + 100)
     assert np.allclose(ty.heading_deg, 100 - 0.5 * np.arange(1, 5))
+
+
+def test_thesis_yaw_warns_when_first_interval_is_unrepresentative():
+    t = np.concatenate([[0.0], 0.066 + 0.058 * np.arange(100)])
+    with pytest.warns(UserWarning, match="first interval"):
+        A.thesis_yaw(t, np.zeros_like(t), 0.0)
+
+
+def test_thesis_yaw_on_thesis_walk_accel_clock_does_not_warn():
+    import warnings
+
+    from walktraj import datasets
+
+    w = datasets.load("thesis-2015")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ty = A.thesis_yaw(w.accel.t, w.gyro.z, 0.0)
+    assert ty.dt_s == pytest.approx(0.0582, abs=1e-4)
 
 
 def test_thesis_yaw_magic_adds_to_rate():

@@ -1,6 +1,7 @@
 """Attitude (thesis 4.1.2 and 4.2): tilt from the accelerometer, gyro bias, yaw by integration."""
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -326,7 +327,9 @@ def thesis_yaw(t: np.ndarray, gz: np.ndarray, bias_z: float, magic: float = 0.00
     ----------
     t : ndarray, shape (n,)
         The program's time column (s): in SensorLog 2015 logs the accelerometer timestamps, which
-        share rows with the gyro samples (pass ``walk.accel.t`` for the thesis walk).
+        share rows with the gyro samples (pass ``walk.accel.t`` for the thesis walk: its first
+        interval is 0.0582 s, the gyro's own first interval 0.066 s, 14 % longer). A warning is
+        issued when the first interval is more than 5 % off the mean interval.
     gz : ndarray, shape (n,)
         Angular rate about device z (rad/s).
     bias_z : float
@@ -343,6 +346,13 @@ def thesis_yaw(t: np.ndarray, gz: np.ndarray, bias_z: float, magic: float = 0.00
     t = np.asarray(t, dtype=float)
     gz = np.asarray(gz, dtype=float)
     dt = float(t[1] - t[0])
+    mean_dt = float(t[-1] - t[0]) / (len(t) - 1)
+    if abs(dt / mean_dt - 1.0) > 0.05:
+        # The 2015 gyro timestamps jitter (0.033/0.066 s); the program's clock was the accelerometer's.
+        warnings.warn(f"thesis_yaw: the first interval ({dt:.4f} s) is {100 * (dt / mean_dt - 1):+.0f}% off the "
+                      f"mean interval ({mean_dt:.4f} s), so the integrated angle scales by that much; the "
+                      "program's time column was the accelerometer's (pass walk.accel.t for SensorLog 2015 logs)",
+                      stacklevel=2)
     yaw = wrap360(np.degrees(np.cumsum((gz - bias_z + magic) * dt)))
     raw = 360.0 - yaw + initial_true_heading_deg
     return ThesisYaw(yaw, raw, wrap360(raw), dt)

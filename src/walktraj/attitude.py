@@ -457,8 +457,9 @@ def ahrs(walk, gain: float = 0.5, bias_rad_s=None, acceleration_rejection_deg: f
     on, the filter coasts on the (biased) gyro and drifts (measured on the thesis walk).
 
     The update is a Python loop over samples calling imufusion's C code (a recursive filter numpy
-    cannot express): about 2-4 µs of C per sample plus Python call overhead, i.e. tens of ms for the
-    thesis walk's 7570 samples.
+    cannot express), one update per accelerometer sample (17 Hz for the 2015 logs, 100 Hz for the
+    modern ones): about 3 µs per sample in all, measured at 24-28 ms for 7.5-11.6 thousand samples
+    (chapter 2 prints the time per walk).
 
     Parameters
     ----------

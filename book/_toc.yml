@@ -5,6 +5,8 @@ root: book/intro
 chapters:
 - file: chapters/01_ingest
 - file: chapters/02_filters_attitude
+- file: chapters/03_magnetometer
+- file: chapters/04_steps
 - file: book/gallery
 - file: book/your_walk
 - file: book/references

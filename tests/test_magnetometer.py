@@ -385,3 +385,27 @@ def test_a_stream_the_platform_calibrated_is_not_calibrated_again():
     walk.mag.calibrated = True
     ch = mg.compass_heading(walk)
     assert ch.calibration == "none" and "already calibrated" in ch.reason
+
+
+def test_heading_command_prints_one_json_object(capsys):
+    import json
+
+    from walktraj import datasets
+    from walktraj.cli import main
+
+    rc = main(["heading", str(datasets.path("thesis-2015")), "--compass-calibration",
+               str(datasets.path("thesis-2015", "compass_calibration")), "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0
+    assert out["calibration"] in ("3-D", "2-D", "none") and out["reason"]
+    assert abs(out["declination_deg"] - 12.55) < 0.05
+    assert 0 < out["median_abs_diff_deg"] < out["p95_abs_diff_deg"]
+
+
+def test_heading_command_refuses_a_log_without_magnetometer(capsys):
+    from walktraj import datasets
+    from walktraj.cli import main
+
+    rc = main(["heading", str(datasets.path("oxford-user1-hand"))])
+    assert rc == 2
+    assert "no magnetometer" in capsys.readouterr().err

@@ -949,6 +949,7 @@ def heading_differences(walk, calibration_walk=None, walk_id: str = "") -> list[
     heading.
     """
     rows = []
+    ref = reference_kind(walk)
     for method in METHODS:
         ch = compass_heading(walk, calibration_walk=calibration_walk, method=method)
         s = ch.summary(walk.heading)
@@ -956,8 +957,20 @@ def heading_differences(walk, calibration_walk=None, walk_id: str = "") -> list[
                      "reason": s["reason"], "declination_deg": s["declination_deg"],
                      "median_abs_diff_deg": s["median_abs_diff_deg"], "p95_abs_diff_deg": s["p95_abs_diff_deg"],
                      "bias_deg": s.get("bias_deg"), "n_compared": s.get("n_compared", 0),
-                     "disturbed_fraction": s["disturbed_fraction"]})
+                     "disturbed_fraction": s["disturbed_fraction"], "reference": ref})
     return rows
+
+
+def reference_kind(walk) -> str:
+    """What the log's own heading is, so a difference from it can be read correctly."""
+    if walk.heading is None:
+        return "none in the log"
+    fmt = walk.meta.format
+    if fmt.startswith("sensorlog"):
+        return "iOS CLHeading (tilt-compensated, calibrated, fused by iOS)"
+    if fmt == "sensorlogger":
+        return "Sensor Logger Compass.csv: atan2(-mx, my) of the OS-calibrated field, not tilt-compensated"
+    return f"the log's heading ({fmt})"
 
 
 def sensorlog_field_columns(path) -> dict[str, np.ndarray]:
@@ -990,3 +1003,39 @@ def sensorlog_field_columns(path) -> dict[str, np.ndarray]:
             v[v == -9999.0] = np.nan
             out[g] = v
     return out
+
+
+def sensorlogger_compass_check(path, walk) -> dict:
+    """How Sensor Logger's ``Compass.csv`` bearing relates to its OS-calibrated ``Magnetometer.csv``.
+
+    Sensor Logger's "compass" is not an independent heading: it is ``atan2(-mx, my)`` of the
+    calibrated field, with no tilt compensation. This measures that on a log, so the book can say
+    what its comparison means.
+
+    Parameters
+    ----------
+    path : path-like
+        The Sensor Logger zip.
+    walk : Walk
+        The same log loaded (for its time origin ``meta.t0_unix`` and ``heading``).
+
+    Returns
+    -------
+    dict with ``max_abs_diff_deg`` and ``median_abs_diff_deg`` between the Compass bearing and
+    ``atan2(-mx, my)`` of Magnetometer.csv interpolated to the bearing times, and ``n``.
+    """
+    import io
+    import zipfile
+
+    import pandas as pd
+
+    with zipfile.ZipFile(str(path)) as z:
+        name = next(n for n in z.namelist() if n.endswith("/Magnetometer.csv") or n == "Magnetometer.csv")
+        df = pd.read_csv(io.BytesIO(z.read(name)))
+    t = df["time"].to_numpy(float) / 1e9 - walk.meta.t0_unix
+    m = df[["x", "y", "z"]].to_numpy(float)
+    level = heading_from_field(m)
+    h = walk.heading
+    ok = np.isfinite(h.magnetic_deg) & (h.t >= t[0]) & (h.t <= t[-1])
+    d = np.abs(angdiff(interp_angle(h.t[ok], t, level), h.magnetic_deg[ok]))
+    return {"n": int(ok.sum()), "max_abs_diff_deg": float(d.max()), "median_abs_diff_deg": float(np.median(d))}

@@ -133,6 +133,10 @@ def difference_table(rows: list[dict]) -> pd.DataFrame:
     """Per walk and method: calibration, declination, median / 95th percentile |difference|."""
     from ..magnetometer import METHODS
 
+    if not rows:  # no walk of the selection has a magnetometer: an empty table, same columns
+        rows = [{k: None for k in ("walk", "method", "calibration", "declination_deg", "median_abs_diff_deg",
+                                   "p95_abs_diff_deg", "bias_deg", "disturbed_fraction")}]
+        return difference_table(rows).iloc[0:0]
     df = pd.DataFrame(rows)
     df["method"] = df["method"].map(METHODS)
     df = df.rename(columns={"walk": "walk", "calibration": "calibration", "declination_deg": "declination (deg)",
@@ -140,4 +144,6 @@ def difference_table(rows: list[dict]) -> pd.DataFrame:
                             "bias_deg": "median diff (deg)", "disturbed_fraction": "disturbed (share)"})
     cols = ["walk", "method", "calibration", "declination (deg)", "median |diff| (deg)", "95th pct |diff| (deg)",
             "median diff (deg)", "disturbed (share)"]
+    if "reference" in df:
+        cols.append("reference")
     return df[cols].set_index(["walk", "method"]).round(2)

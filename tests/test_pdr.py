@@ -101,3 +101,15 @@ def test_heading_without_compass_is_relative():
     walk, _, _ = rotating_walk()
     h = pdr.pdr_heading(walk, "blend", None)
     assert not h.absolute and np.isclose(h.heading_deg[0] % 360, 0.0, atol=1.0)
+
+
+def test_track_error_of_a_shifted_copy_is_zero_and_of_a_scaled_one_is_the_excess():
+    from walktraj.track import Track
+
+    t = np.arange(0, 101.0)
+    ref = Track(t, 5.0 + t, np.full(len(t), -3.0))  # east at 1 m/s, offset start
+    same = Track(t, t.copy(), np.zeros(len(t)))
+    assert np.isclose(pdr.track_error(same, ref).end_m, 0.0, atol=1e-9)
+    long = Track(t, 1.1 * t, np.zeros(len(t)))
+    err = pdr.track_error(long, ref)
+    assert np.isclose(err.end_m, 10.0) and np.isclose(err.max_m, 10.0)

@@ -216,3 +216,49 @@ def pdr_heading(walk, method: str = "blend", compass=None, bias_rad_s=None) -> P
     smooth = filters.zero_phase_lowpass(diff, fs, 1.0 / BLEND_PERIOD_S, order=2)
     return PdrHeading(est.t, wrap360(gyro + smooth), off, True,
                       f"gyro (chapter 2 AHRS) + {cname}, complementary blend, crossover {BLEND_PERIOD_S:g} s")
+
+
+@dataclass
+class TrackError:
+    """How far a dead-reckoned track is from a reference track (both east/north, m).
+
+    Attributes
+    ----------
+    end_m : float
+        Distance between the two at the track's last time (m).
+    rms_m : float
+        Root-mean-square distance over the reference's times inside the track's span (m).
+    max_m : float
+        Largest such distance (m).
+    end_pct : float
+        ``end_m`` as a percentage of the track's path length.
+    """
+
+    end_m: float
+    rms_m: float
+    max_m: float
+    end_pct: float
+
+
+def track_error(track: Track, reference: Track) -> TrackError:
+    """Compare ``track`` with ``reference`` after moving the reference to start where the track does.
+
+    The reference (e.g. the smoothed GPS track) is shifted so that, at the track's first time, both
+    are at the same point; then both are compared at the reference's times within the track's span.
+
+    Parameters
+    ----------
+    track, reference : Track
+
+    Returns
+    -------
+    TrackError
+    """
+    e0, n0 = reference.at(track.t[0])
+    sel = (reference.t >= track.t[0]) & (reference.t <= track.t[-1])
+    te, tn = track.at(reference.t[sel])
+    d = np.hypot(te - (reference.east_m[sel] - e0), tn - (reference.north_m[sel] - n0))
+    re, rn = reference.at(track.t[-1])
+    end = float(np.hypot(track.east_m[-1] - (re - e0), track.north_m[-1] - (rn - n0)))
+    return TrackError(end, float(np.sqrt(np.mean(d ** 2))) if len(d) else float("nan"),
+                      float(d.max()) if len(d) else float("nan"), 100.0 * end / max(track.distance_m, 1e-9))

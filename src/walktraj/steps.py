@@ -821,3 +821,14 @@ def summary_row(walk: Walk, truth: dict | None = None, walk_id: str = "") -> dic
         "gps_m": gd.distance_m if gd is not None and gd.stretches else nan,
         "reference_m": ref.distance_m if ref is not None else nan,
     }
+
+
+def gps_track(walk: Walk, **gps_kw):
+    """The smoothed good GPS fixes of :func:`gps_distance` as a :class:`walktraj.track.Track`
+    (east/north m on the plane at the first good fix), or None without good GPS."""
+    from .track import Track
+
+    gd = gps_distance(walk, **gps_kw)
+    if gd is None:
+        return None
+    return Track(gd.t_s, gd.east_m, gd.north_m, label="GPS (smoothed)")

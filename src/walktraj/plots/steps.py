@@ -1,13 +1,13 @@
 """Figures of chapter 4 (thesis chapter 5): steps, step speed, dead-reckoned tracks.
 
-Every function builds a :class:`matplotlib.figure.Figure` with the object API (no pyplot state) and
-returns it; a notebook cell ending in the call displays it once.
+Every function draws one new pyplot figure and returns it; a notebook shows it with ``plt.show()``.
 """
 from __future__ import annotations
 
 from typing import Mapping, Sequence
 
 import numpy as np
+import matplotlib.pyplot as plt
 from matplotlib.figure import Figure
 
 from ..steps import StepResult
@@ -32,8 +32,7 @@ def steps_figure(result: StepResult, title: str, t_range: tuple[float, float] | 
         Default: roll (degrees) for the thesis method, vertical acceleration (m/s^2) otherwise.
     size_in : (float, float)
     """
-    fig = Figure(figsize=size_in)
-    ax = fig.add_subplot()
+    fig, ax = plt.subplots(figsize=size_in)
     t, y = result.signal_t, result.signal
     sel = np.ones(len(t), bool) if t_range is None else (t >= t_range[0]) & (t <= t_range[1])
     ax.plot(t[sel], y[sel], lw=0.8, color="#1f77b4", label="filtered roll" if result.method == "thesis"
@@ -70,12 +69,11 @@ def speed_figure(series: Mapping[str, tuple[np.ndarray, np.ndarray]], title: str
     title : str
     size_in : (float, float)
     """
-    fig = Figure(figsize=size_in)
-    ax = fig.add_subplot()
+    fig, ax = plt.subplots(figsize=size_in)
     for label, (t, v) in series.items():
         gps = label.startswith("GPS")
         ax.plot(t, v, lw=1.2 if gps else 0.7, ls="--" if gps else "-", label=label,
-                drawstyle="default" if gps else "steps-post")
+                drawstyle="default" if gps else "steps-post", color="0.2" if gps else None)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("speed (m/s)")
     ax.set_title(title, fontsize="medium")
@@ -103,11 +101,12 @@ def tracks_figure(tracks: Sequence[Track], title: str, arrows: Track | None = No
         Heading (degrees clockwise from north) at each point of ``arrows`` after the start.
     size_in : (float, float)
     """
-    fig = Figure(figsize=size_in)
-    ax = fig.add_subplot()
+    fig, ax = plt.subplots(figsize=size_in)
     for tr in tracks:
-        ls = "--" if tr.label.startswith("GPS") else "-"
-        ax.plot(tr.east_m, tr.north_m, ls, lw=1.3, label=tr.label)
+        if tr.label.startswith("GPS"):
+            ax.plot(tr.east_m, tr.north_m, "--", color="0.3", lw=1.3, label=tr.label)
+        else:
+            ax.plot(tr.east_m, tr.north_m, "-", lw=1.3, label=tr.label)
         ax.plot(tr.east_m[0], tr.north_m[0], "o", color="green", ms=5)
     if arrows is not None and heading_deg is not None and len(arrows) > 1:
         k = slice(1, None, arrow_every)
@@ -134,8 +133,7 @@ def errors_figure(table, title: str, size_in: tuple[float, float] = (8.0, 3.4)) 
     title : str
     size_in : (float, float)
     """
-    fig = Figure(figsize=size_in)
-    ax = fig.add_subplot()
+    fig, ax = plt.subplots(figsize=size_in)
     n = len(table.columns)
     x = np.arange(len(table.index))
     w = 0.8 / max(n, 1)

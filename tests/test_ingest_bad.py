@@ -320,3 +320,12 @@ def test_corrupted_real_logs_load_or_raise_log_format_error(tmp_path, name):
             walktraj.load(p)
         except LogFormatError as e:
             assert str(p) in str(e) and len(str(e)) < 1000
+
+
+def test_qt_empty_cell_row_dropped_and_counted(tmp_path):
+    from test_ingest_formats import qt_rows, qt_text
+
+    lines = qt_text(qt_rows(5, zeros=0)).split("\n")
+    lines[4] = lines[4].replace("0.2 \t", " \t", 1)  # second data row: accel_y empty
+    w = walktraj.load(write(tmp_path, "log.txt", "\n".join(lines)))
+    assert len(w.accel) == 4 and kinds(w) == {"missing-value": 1} and len(w.gyro) == 5

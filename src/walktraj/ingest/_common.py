@@ -338,7 +338,7 @@ def rel_seconds(t_ns: np.ndarray, t0_ns) -> np.ndarray:
     return (np.asarray(t_ns, dtype=float) - float(t0_ns)) / 1e9
 
 
-def drop_nan_rows(xyz: np.ndarray, t: np.ndarray, stream: str, repairs: list[Repair]):
+def drop_nan_rows(xyz: np.ndarray, t: np.ndarray, stream: str, repairs: list[Repair], path=None):
     """Rows of a 3-axis stream with every axis present; rows with an empty cell dropped, counted.
 
     Parameters
@@ -346,9 +346,13 @@ def drop_nan_rows(xyz: np.ndarray, t: np.ndarray, stream: str, repairs: list[Rep
     xyz : ndarray, shape (n, 3)
     t : ndarray, shape (n,)
         Times (s).
+    path : optional
+        When given, a stream left with no row raises :class:`LogFormatError` naming it.
     """
     bad = ~np.isfinite(xyz).all(axis=1)
     if bad.any():
         repairs.append(Repair(stream, "missing-value", int(bad.sum()),
                               "rows with an empty or invalid axis value dropped"))
+    if path is not None and bad.all():
+        raise LogFormatError(path, f"stream {stream!r} has no row with all three axes filled")
     return xyz[~bad], t[~bad]

@@ -90,10 +90,12 @@ def read_oxford_validation(path, raw: bytes) -> Walk:
                               "measurement) left out of accel"))
     keep_rows = np.flatnonzero(~placeholder)
     k = keep_rows[clean_times(tn[keep_rows].astype(float), "accel", repairs, label)]
-    acc_k, tk = acc[k], tn[k]
+    acc_k = acc[k]
     ok = np.isfinite(acc_k).all(axis=1)
     if (~ok).any():
         repairs.append(Repair("accel", "missing-value", int((~ok).sum()), "rows with an empty axis value dropped"))
+    if not ok.any():
+        raise LogFormatError(label, "no accelerometer sample (every row is empty or the all-zero placeholder)")
     t0 = tn[k[ok][0]]
     t0 = int(t0) if tn.dtype.kind == "i" else float(t0)
     t_all = rel_seconds(tn, t0)
@@ -147,7 +149,7 @@ def read_oxford_folder(c: Container, folder: str = "") -> Walk:
         else numeric(al, df, "timestamp_ns", header_lines=0)
     acc = np.column_stack([numeric(al, df, a, header_lines=0) for a in "xyz"])
     k = clean_times(tn.astype(float), "accel", repairs, al)
-    acc, tk = drop_nan_rows(acc[k], tn[k], "accel", repairs)
+    acc, tk = drop_nan_rows(acc[k], tn[k], "accel", repairs, al)
     t0 = int(tk[0]) if tk.dtype.kind == "i" else float(tk[0])
     accuracy = numeric(al, df, "accuracy", header_lines=0)
     accel = Accelerometer(rel_seconds(tk, t0), acc, source="accelerometer.csv x, y, z (m/s^2, Android sign)")

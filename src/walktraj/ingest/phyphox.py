@@ -143,7 +143,7 @@ class _Streams:
                                         "(phyphox 'linear acceleration'); expected acceleration with g (~9.8 m/s^2)")
         rep = self.repairs
         keep = clean_times(t_raw, "accel", rep, where)
-        acc, t = drop_nan_rows(acc[keep], t_raw[keep], "accel", rep)
+        acc, t = drop_nan_rows(acc[keep], t_raw[keep], "accel", rep, where)
         t0 = float(t[0])
         kw = {}
         for s, cls, unit in (("gyro", Gyroscope, "rad/s"), ("mag", Magnetometer, "µT")):

@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 
 from ..walk import Accelerometer, Gyroscope, Magnetometer, Metadata, Repair, Walk
-from ._common import LogFormatError, clean_times, decode, numeric, quote, require_columns
+from ._common import LogFormatError, clean_times, decode, drop_nan_rows, numeric, quote, require_columns
 
 COLUMNS = ["accel_x", "accel_y", "accel_z", "gyro_x", "gyro_y", "gyro_z",
            "compass_x", "compass_y", "compass_z", "time"]
@@ -74,7 +74,7 @@ def read_qtapp(path, raw: bytes | None = None) -> Walk:
         raise LogFormatError(label, "no data rows after the header")
     # Split every row on tabs at once; a row with a different field count is malformed, except a
     # cut-off last row (no STOP), which is dropped and reported.
-    cells = body.str.split(r"\s*\t\s*", regex=True, expand=True)
+    cells = body.str.split(r"[ ]*\t[ ]*", regex=True, expand=True)  # spaces only: \s would eat empty cells
     nfield = body.str.count("\t") + 1
     short = nfield != len(header)
     if missing_stop and short.iloc[-1] and short.sum() == 1:
@@ -94,23 +94,26 @@ def read_qtapp(path, raw: bytes | None = None) -> Walk:
     col = {c: numeric(label, df, c, first_line=1) for c in COLUMNS}
     t_raw = col["time"]
     keep = clean_times(t_raw, "accel", repairs, label)
-    t0 = float(t_raw[keep[0]])
-    t = t_raw[keep] - t0
-    acc = np.column_stack([col[f"accel_{a}"] for a in "xyz"])[keep]
-    gyr = np.deg2rad(np.column_stack([col[f"gyro_{a}"] for a in "xyz"])[keep])
-    mag = 1e6 * np.column_stack([col[f"compass_{a}"] for a in "xyz"])[keep]
+    acc, t_acc = drop_nan_rows(np.column_stack([col[f"accel_{a}"] for a in "xyz"])[keep], t_raw[keep],
+                               "accel", repairs, label)
+    t0 = float(t_acc[0])
+    gyr, t_gyr = drop_nan_rows(np.deg2rad(np.column_stack([col[f"gyro_{a}"] for a in "xyz"])[keep]),
+                               t_raw[keep], "gyro", repairs)
+    mag, t_mag = drop_nan_rows(1e6 * np.column_stack([col[f"compass_{a}"] for a in "xyz"])[keep],
+                               t_raw[keep], "mag", repairs)
     has_mag = ~(mag == 0).all(axis=1)
     if (~has_mag).any():
         repairs.append(Repair("mag", "no-reading-yet", int((~has_mag).sum()),
                               "rows with compass_x/y/z all 0 (magnetometer not started yet) left out of mag"))
     walk_kw = {}
-    walk_kw["gyro"] = Gyroscope(t.copy(), gyr, source="gyro_x/y/z (QGyroscope, deg/s) -> rad/s")
+    if len(t_gyr):
+        walk_kw["gyro"] = Gyroscope(t_gyr - t0, gyr, source="gyro_x/y/z (QGyroscope, deg/s) -> rad/s")
     if has_mag.any():
-        walk_kw["mag"] = Magnetometer(t[has_mag], mag[has_mag], calibrated=None,
+        walk_kw["mag"] = Magnetometer(t_mag[has_mag] - t0, mag[has_mag], calibrated=None,
                                       source="compass_x/y/z (QMagnetometer, T) -> µT; raw/geo mode not logged")
     meta = Metadata(format="qt-app", app="SensorSendFile (the thesis' Qt app)",
                     clock=f"one 'time' column (s) for all sensors, t = time - {t0:g} s; "
                                           "no absolute clock in the log",
                     extra={"stop_line": not missing_stop})
-    accel = Accelerometer(t.copy(), acc, source="accel_x/y/z (QAccelerometer, m/s^2, Android sign as ours)")
+    accel = Accelerometer(t_acc - t0, acc, source="accel_x/y/z (QAccelerometer, m/s^2, Android sign as ours)")
     return Walk(source=label, meta=meta, accel=accel, repairs=repairs, **walk_kw)

@@ -110,7 +110,7 @@ def read_sensorlogger(c: Container, folder: str = "") -> Walk:
     accel_t_ns, acc, acc_source = _acceleration(r, platform, sign, ios_sign, extra)
     keep = clean_times(accel_t_ns.astype(float), "accel", r.repairs, c.path)
     acc, accel_t_ns = acc[keep], accel_t_ns[keep]
-    acc, accel_t_ns = drop_nan_rows(acc, accel_t_ns, "accel", r.repairs)
+    acc, accel_t_ns = drop_nan_rows(acc, accel_t_ns, "accel", r.repairs, c.path)
     t0_ns = accel_t_ns[0]
     t0_ns = int(t0_ns) if accel_t_ns.dtype.kind == "i" else float(t0_ns)
     accel = Accelerometer(rel_seconds(accel_t_ns, t0_ns), acc, source=acc_source)

@@ -361,3 +361,11 @@ def test_plain_round_trip_of_thesis_walk(tmp_path):
     r = walktraj.load(write_plain(w, tmp_path / "thesis").walk_csv)
     assert np.array_equal(r.accel.xyz, w.accel.xyz) and np.array_equal(r.gyro.t, w.gyro.t)
     assert np.array_equal(r.mag.xyz, w.mag.xyz) and np.array_equal(r.gps.lat, w.gps.lat)
+
+
+def test_sensorlogger_duplicated_rows_repaired(tmp_path):
+    folder = sl_export(tmp_path / "rec")
+    lines = (folder / "Accelerometer.csv").read_text().splitlines()
+    (folder / "Accelerometer.csv").write_text("\n".join(lines[:6] + lines[5:6] + lines[6:]) + "\n")
+    w = walktraj.load(folder)
+    assert len(w.accel) == 50 and {r.kind: r.count for r in w.repairs}["duplicate-timestamp"] == 1

@@ -108,7 +108,9 @@ def read_sensorlogger(c: Container, folder: str = "") -> Walk:
     extra = {k: v for k, v in md.items() if k not in ("device name", "platform", "appVersion")}
 
     accel_t_ns, acc, acc_source = _acceleration(r, platform, sign, ios_sign, extra)
-    keep = clean_times(accel_t_ns.astype(float), "accel", r.repairs, c.path)
+    # order checks on seconds after the first row: UNIX ns (~1.7e18) are not exact as float64
+    first = int(accel_t_ns[0]) if accel_t_ns.dtype.kind == "i" else float(accel_t_ns[0])
+    keep = clean_times(rel_seconds(accel_t_ns, first), "accel", r.repairs, c.path)
     acc, accel_t_ns = acc[keep], accel_t_ns[keep]
     acc, accel_t_ns = drop_nan_rows(acc, accel_t_ns, "accel", r.repairs, c.path)
     t0_ns = accel_t_ns[0]
@@ -148,7 +150,7 @@ def read_sensorlogger(c: Container, folder: str = "") -> Walk:
         k = clean_times(t, "attitude", r.repairs, c.path)
         conv = ("iOS: yaw counter-clockwise about z, 0 with x to true north" if ios_sign else
                 "Android: yaw clockwise about z, 0 with x to magnetic north" if platform == "android" else
-                "platform convention")
+                "standardised to Android's sense, 0 with x to true north")
         kw["attitude"] = Attitude(t[k], v["roll"][k], v["pitch"][k], v["yaw"][k],
                                   source=f"Orientation.csv roll/pitch/yaw (rad; {conv})")
 

@@ -109,6 +109,12 @@ def test_stillness_finds_the_two_still_intervals():
     assert sb.intervals[0][1] == pytest.approx(10, abs=1.0) and sb.intervals[1][0] == pytest.approx(50, abs=1.0)
 
 
+def test_stillness_reports_where_the_log_came_closest_to_still():
+    w, _ = synthetic_walk(np.zeros(3))
+    sb = A.gyro_bias_from_stillness(w)
+    assert sb.min_accel_std_t_s < 10 or sb.min_accel_std_t_s > 50
+
+
 def test_stillness_reports_none_when_always_moving():
     w, moving = synthetic_walk(np.zeros(3))
     w.accel.xyz[:] += 2.0 * np.sin(2 * np.pi * 1.9 * w.accel.t)[:, None]

@@ -123,6 +123,8 @@ class StillnessBias:
         The detector's settings (s, m/s^2, rad/s, s).
     min_accel_std, min_gyro_std : float
         Smallest moving-window spread seen in the log (m/s^2, rad/s): how close it came to still.
+    min_accel_std_t_s : float
+        Time (s) of the accelerometer's smallest spread.
     """
 
     bias_rad_s: np.ndarray
@@ -135,6 +137,7 @@ class StillnessBias:
     min_still_s: float
     min_accel_std: float
     min_gyro_std: float
+    min_accel_std_t_s: float = float("nan")
 
     @property
     def found(self) -> bool:
@@ -147,7 +150,8 @@ class StillnessBias:
 
 
 def _moving_std(x: np.ndarray, n: int) -> np.ndarray:
-    """Centred moving standard deviation over ``n`` samples along axis 0, max over columns."""
+    """Centred moving standard deviation over ``n`` samples along axis 0, max over columns; NaN
+    where the window runs past either end."""
     from scipy.ndimage import uniform_filter1d
 
     x = np.asarray(x, dtype=float)
@@ -155,7 +159,12 @@ def _moving_std(x: np.ndarray, n: int) -> np.ndarray:
     m = uniform_filter1d(x, n, axis=0, mode="nearest")
     m2 = uniform_filter1d(x * x, n, axis=0, mode="nearest")
     s = np.sqrt(np.clip(m2 - m * m, 0.0, None))
-    return s.max(axis=1) if s.ndim == 2 else s
+    s = s.max(axis=1) if s.ndim == 2 else s
+    # Edge windows are padded with repeated samples, which fakes stillness: leave them undecided.
+    h = n // 2
+    s[:h] = np.nan
+    s[len(s) - (n - 1 - h):] = np.nan
+    return s
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -201,7 +210,7 @@ def gyro_bias_from_stillness(walk, window_s: float = 1.0, accel_std_max: float =
     ng = max(3, int(round(window_s * walk.gyro.rate_hz)))
     sa = _moving_std(walk.accel.xyz, na)
     sg = _moving_std(walk.gyro.xyz, ng)
-    sa_g = np.interp(tg, ta, sa, left=np.inf, right=np.inf)
+    sa_g = np.interp(tg, ta, np.nan_to_num(sa, nan=np.inf), left=np.inf, right=np.inf)
     still = (sa_g < accel_std_max) & (sg < gyro_std_max) & np.all(np.isfinite(walk.gyro.xyz), axis=1)
     keep = np.zeros_like(still)
     intervals = []
@@ -214,7 +223,7 @@ def gyro_bias_from_stillness(walk, window_s: float = 1.0, accel_std_max: float =
     bias = g.mean(axis=0) if n else np.full(3, np.nan)
     std = g.std(axis=0) if n else np.full(3, np.nan)
     return StillnessBias(bias, std, intervals, n, window_s, accel_std_max, gyro_std_max, min_still_s,
-                         float(np.nanmin(sa)), float(np.nanmin(sg)))
+                         float(np.nanmin(sa)), float(np.nanmin(sg)), float(ta[np.nanargmin(sa)]))
 
 
 # --------------------------------------------------------------------------------------------

@@ -7,6 +7,7 @@ chapters:
 - file: chapters/02_filters_attitude
 - file: chapters/03_magnetometer
 - file: chapters/04_steps
+- file: chapters/05_fusion
 - file: book/gallery
 - file: book/your_walk
 - file: book/references

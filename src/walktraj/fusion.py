@@ -235,27 +235,41 @@ def thesis_position(t_s, heading_deg, speed_mps, gps_t_s=None, gps_east_m=None, 
     Parameters as :func:`thesis_fusion`; ``heading_deg`` is the fused heading (degrees).
     """
     t = np.asarray(t_s, dtype=float)
+    de, dn = _thesis_dead_reckoning(t, heading_deg, speed_mps, constant_dt)
+    pidx, ge, gn = _thesis_gps_updates(t, gps_t_s, gps_east_m, gps_north_m, position_every, max_fix_age_s)
+    ee, en = _thesis_corrections(pidx, ge, gn, de, dn, alpha_p, start_m)
+    n = len(t)
+    return (start_m[0] + de + _hold_corrections(n, pidx, ee), start_m[1] + dn + _hold_corrections(n, pidx, en), pidx)
+
+
+def _thesis_dead_reckoning(t, heading_deg, speed_mps, constant_dt=True):
+    """Cumulative east/north (m) of eq. 6.2.1 with no GPS: each sample moves along the previous heading."""
     n = len(t)
     v = np.nan_to_num(np.asarray(speed_mps, dtype=float), nan=0.0)
     dt = np.full(n, (t[1] - t[0]) if n > 1 else 0.0) if constant_dt else np.diff(t, prepend=t[0])
     hr = np.radians(np.asarray(heading_deg, dtype=float))
-    # eq. 6.2.1 moves along the previous sample's heading
     de = np.cumsum(np.r_[0.0, dt[1:] * v[1:] * np.sin(hr[:-1])])
     dn = np.cumsum(np.r_[0.0, dt[1:] * v[1:] * np.cos(hr[:-1])])
-    pidx = np.zeros(0, dtype=int)
-    ee, en = np.zeros(0), np.zeros(0)
-    if gps_t_s is not None and len(gps_t_s) and position_every > 0:
-        cand = np.arange(position_every, n, position_every)
-        ge, age = hold(t[cand], gps_t_s, gps_east_m)
-        gn, _ = hold(t[cand], gps_t_s, gps_north_m)
-        ok = (age <= max_fix_age_s) & np.isfinite(ge) & np.isfinite(gn)
-        pidx = cand[ok]
-        if len(pidx):
-            b, a = [alpha_p], [1.0, -(1.0 - alpha_p)]
-            ee = signal.lfilter(b, a, ge[ok] - start_m[0] - de[pidx])
-            en = signal.lfilter(b, a, gn[ok] - start_m[1] - dn[pidx])
-    return (start_m[0] + de + _hold_corrections(n, pidx, ee), start_m[1] + dn + _hold_corrections(n, pidx, en), pidx)
+    return de, dn
 
+
+def _thesis_gps_updates(t, gps_t_s, gps_east_m, gps_north_m, position_every, max_fix_age_s):
+    """Update sample indices and the (held) GPS east/north (m) used there."""
+    if gps_t_s is None or not len(gps_t_s) or position_every <= 0:
+        return np.zeros(0, dtype=int), np.zeros(0), np.zeros(0)
+    cand = np.arange(position_every, len(t), position_every)
+    ge, age = hold(t[cand], gps_t_s, gps_east_m)
+    gn, _ = hold(t[cand], gps_t_s, gps_north_m)
+    ok = (age <= max_fix_age_s) & np.isfinite(ge) & np.isfinite(gn)
+    return cand[ok], ge[ok], gn[ok]
+
+
+def _thesis_corrections(pidx, ge, gn, de, dn, alpha_p, start_m=(0.0, 0.0)):
+    """The GPS correction after each update, ``eps_j = (1 - a) eps_(j-1) + a (gps_j - dr_j)``."""
+    if not len(pidx):
+        return np.zeros(0), np.zeros(0)
+    b, a = [alpha_p], [1.0, -(1.0 - alpha_p)]
+    return (signal.lfilter(b, a, ge - start_m[0] - de[pidx]), signal.lfilter(b, a, gn - start_m[1] - dn[pidx]))
 
 def thesis_smoothing(east_m, north_m, t_s, gps_t_s=None, gps_east_m=None, gps_north_m=None, *,
                      passes: int = 15, alpha: float = 0.8, gps_weight: float = 0.7,
@@ -863,7 +877,9 @@ def thesis_inputs(src: WalkSources, config: ThesisConfig = THESIS_FINAL, gps_kee
 
     walk = src.walk
     notes = []
-    t = walk.gyro.t
+    # The program's time column: SensorLog 2015 writes one row per accelerometer sample with the gyro
+    # on the same rows, and the program used the accelerometer timestamps.
+    t = walk.accel.t if walk.accel is not None and len(walk.accel) == len(walk.gyro) else walk.gyro.t
     hd = walk.heading
     phone_h0 = None
     if hd is not None and len(hd) and np.isfinite(hd.true_deg).any():
@@ -1035,7 +1051,7 @@ def outage_windows(gps_t, duration_s: float, spacing_s: float = OUTAGE_SPACING_S
 
 def outage_evaluation(src: WalkSources, durations=OUTAGE_DURATIONS_S, spacing_s: float = OUTAGE_SPACING_S,
                       thesis_configs=(THESIS_FINAL, THESIS_OWN), noise: EKFNoise | None = None,
-                      walk_id: str = ""):
+                      walk_id: str = "", truth=None):
     """Error (m) at the end of simulated GPS outages for gyro dead reckoning, the thesis fusion and the EKF.
 
     For each outage ``(a, b]`` the GPS fixes inside it are withheld; the error is the distance between
@@ -1043,6 +1059,12 @@ def outage_evaluation(src: WalkSources, durations=OUTAGE_DURATIONS_S, spacing_s:
     is re-anchored at the last fix before the outage, so it measures its drift over the outage. The
     thesis fusion is scored unsmoothed (its smoothing mixes in GPS, which an outage does not have).
     The EKF is causal, so each outage resumes from the stored state at its start.
+
+    Parameters
+    ----------
+    truth : callable, optional
+        ``truth(t_s) -> (east_m, north_m)`` on the walk's plane (a synthetic walk's ground truth):
+        errors are then measured against it instead of the withheld fix (which has its own error).
 
     Returns
     -------
@@ -1053,6 +1075,7 @@ def outage_evaluation(src: WalkSources, durations=OUTAGE_DURATIONS_S, spacing_s:
 
     rows = []
     gt, ge, gn = src.gps_t, src.gps_e, src.gps_n
+    gt_e, gt_n = ge, gn
     dr = pdr_track(src)
     inp = ekf_inputs(src)
     full = ekf(inp, noise, keep_cov=True)
@@ -1066,6 +1089,9 @@ def outage_evaluation(src: WalkSources, durations=OUTAGE_DURATIONS_S, spacing_s:
                 continue
             j, j0 = inside[-1], before[-1]
             te = float(gt[j])
+            if truth is not None:
+                ge, gn = gt_e.copy(), gt_n.copy()
+                ge[[j0, j]], gn[[j0, j]] = np.asarray(truth(gt[[j0, j]]), dtype=float)
             base = dict(walk=walk_id, duration_s=float(dur), start_s=a, t_eval_s=te)
             # gyro dead reckoning, anchored at the last fix before the outage
             e1, n1 = dr.at(te)
@@ -1133,12 +1159,22 @@ def alpha_sweep(src: WalkSources, config: ThesisConfig = THESIS_FINAL, alphas=AL
         d = thesis_inputs(src, config, keep)
         t = d["t_s"]
         g = unwrap_deg(d["gyro_heading_deg"])
+        pidx, pe, pn = _thesis_gps_updates(t, d["gps_t_s"], d["gps_east_m"], d["gps_north_m"],
+                                           THESIS_POSITION_EVERY, MAX_FIX_AGE_S)
+        # the fused position at the fix time, by linear interpolation between the two samples around it
+        k = int(np.clip(np.searchsorted(t, gt[j]) - 1, 0, len(t) - 2))
+        w = (gt[j] - t[k]) / (t[k + 1] - t[k])
+        last = np.searchsorted(pidx, [k, k + 1], side="right") - 1   # last update at or before k, k+1
         for at in alphas:
             h, _ = thesis_heading(g, d["compass_deg"], at)
+            de, dn = _thesis_dead_reckoning(t, h, d["speed_mps"])
             for ap in alphas:
-                e, n, _ = thesis_position(t, h, d["speed_mps"], d["gps_t_s"], d["gps_east_m"], d["gps_north_m"],
-                                          alpha_p=ap)
-                errs[(at, ap)].append(float(np.hypot(np.interp(gt[j], t, e) - ge[j], np.interp(gt[j], t, n) - gn[j])))
+                ee, en = _thesis_corrections(pidx, pe, pn, de, dn, ap)
+                ce = [ee[i] if i >= 0 else 0.0 for i in last]
+                cn = [en[i] if i >= 0 else 0.0 for i in last]
+                e = (1 - w) * (de[k] + ce[0]) + w * (de[k + 1] + ce[1])
+                n = (1 - w) * (dn[k] + cn[0]) + w * (dn[k + 1] + cn[1])
+                errs[(at, ap)].append(float(np.hypot(e - ge[j], n - gn[j])))
     tab = pd.DataFrame([[np.median(errs[(at, ap)]) if errs[(at, ap)] else np.nan for ap in alphas] for at in alphas],
                        index=pd.Index(alphas, name="alpha_theta"), columns=pd.Index(alphas, name="alpha_p"))
     return tab

@@ -211,3 +211,36 @@ def test_sensorlog_v5_within_2_percent_of_pedometer():
     walk = datasets.load("sensorlog-v5-iphone")
     r = steps.detect_steps(walk)
     assert abs(r.count - walk.pedometer.count) <= 0.02 * walk.pedometer.count
+
+
+def test_turning_the_phone_over_while_standing_counts_no_steps():
+    # Standing, the phone is turned from face up to upright in 1 s and back 5 s later: gravity
+    # sweeps across the axes faster than the gravity estimate follows, but not periodically.
+    fs = 50.0
+    rng = np.random.default_rng(12)
+    t = np.arange(0, 40, 1 / fs)
+    tilt = np.radians(80) * (np.clip(t - 15, 0, 1) - np.clip(t - 21, 0, 1))
+    xyz = G0 * np.column_stack([np.zeros_like(t), np.sin(tilt), np.cos(tilt)]) + rng.normal(0, 0.05, (len(t), 3))
+    walk = Walk(source="synthetic", meta=Metadata(format="synthetic"), accel=Accelerometer(t=t, xyz=xyz))
+    assert steps.detect_steps(walk).count == 0
+
+
+def test_cli_json_has_the_promised_keys(capsys):
+    import json
+
+    from walktraj.cli import main
+
+    path = str(datasets.path("phyphox-android-loop"))
+    assert main(["steps", path, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("count", "cadence_hz", "walking_time_s", "distance_m", "step_length_m", "step_times_s"):
+        assert key in out
+    r = steps.detect_steps(datasets.load("phyphox-android-loop"))
+    assert out["count"] == r.count == len(out["step_times_s"])
+
+
+def test_cli_gps_model_without_gps_is_a_user_error(capsys):
+    from walktraj.cli import main
+
+    assert main(["steps", str(datasets.path("phyphox-android-loop")), "--length", "gps"]) == 2
+    assert "GPS" in capsys.readouterr().err

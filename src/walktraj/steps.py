@@ -80,7 +80,11 @@ HOP_S = 0.25
 MIN_STD_MPS2 = 0.01 * G0
 #: Walking test: normalised autocorrelation above this at a step or stride lag; Zee's 0.7.
 MIN_AUTOCORR = 0.7
-#: Walking segments closer than this (s) are merged (a pause shorter than one slow stride).
+#: Walking segments closer than this (s) are merged: an interruption shorter than one window (a
+#: turn, a stumble) breaks the rhythm of every window across it, so the window test cannot tell it
+#: from a stop; inside the merged segment the step test (prominence against the walking swing)
+#: decides alone, and standing still gives no peaks that pass it. Measured on the Oxford Pixel
+#: walk: a turn there splits the walk for 2.0 s and hides 3 foot-pad steps otherwise.
 MERGE_GAP_S = 4.0
 #: Walking segments shorter than this (s) are dropped (fewer than two steps at a slow cadence).
 MIN_SEGMENT_S = 2.0

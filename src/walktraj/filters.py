@@ -319,6 +319,7 @@ def dominant_frequency(x: np.ndarray, fs_hz: float, band: tuple[float, float] = 
     ----------
     x : ndarray, shape (n,) or (n, k)
         Signal (e.g. accelerometer magnitude, m/s^2) at ``fs_hz``; for (n, k) the k spectra are summed.
+        Rows holding NaN are left out (the rest joined), which only blurs the spectrum slightly.
     fs_hz : float
         Sample rate (Hz).
     band : (float, float)

@@ -16,6 +16,9 @@ execute:
   allow_errors: false
 
 sphinx:
+  # Fixes two console errors on every page (duplicate thebe script, empty theme mode); see the file.
+  local_extensions:
+    walktraj_book_fixes: _ext
   config:
     nb_execution_raise_on_error: true
     suppress_warnings: ["mystnb.unknown_mime_type"]

@@ -178,3 +178,24 @@ def test_cli_add_refuses_a_corrupt_log_and_leaves_no_manifest(manifest_dir, tmp_
 def test_cli_add_refuses_a_traversal_id(manifest_dir, capsys):
     assert main(["add", str(THESIS_LOG), "--id", "../../x"]) == 2
     assert "invalid walk id" in capsys.readouterr().err
+
+
+def test_gallery_shows_a_hostile_title_escaped():
+    from walktraj import gallery
+    from walktraj.plots.overview import text_thumbnail_png
+
+    n = 30
+    lat = -33.8889 + np.arange(n) * 1e-5
+    lon = 151.1894 + np.arange(n) * 1e-5
+    v = gallery.WalkView("mine", HOSTILE_TITLE, text_thumbnail_png("x"), {"EKF": (lat, lon)})
+    import html as htmllib
+    import re
+
+    page = gallery.gallery_html([v]) + gallery.walk_map_html(v)
+    # The map is a document inside an iframe's srcdoc attribute: check it as the browser reads it.
+    docs = [htmllib.unescape(d) for d in re.findall(r'srcdoc="([^"]*)"', page)]
+    assert len(docs) == 1
+    for text in (page, docs[0]):
+        for raw in ("<script>alert", "<img src=x", "${alert"):
+            assert raw not in text
+    assert escape("<script>") in page and escape("<script>") in docs[0]

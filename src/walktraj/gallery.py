@@ -62,7 +62,7 @@ def walk_view(walk_id: str, method: str = "ekf") -> WalkView:
         v.gps = gps
     notes = []
     if walk.gyro is None:
-        notes.append("no gyroscope in this log, so no track")
+        notes.append("accelerometer only: no gyroscope, so no track")
     else:
         res = fusion.run_track(walk, method=method)
         tr = res.track
@@ -77,8 +77,25 @@ def walk_view(walk_id: str, method: str = "ekf") -> WalkView:
     if gps is None and walk.gyro is not None and not notes:
         notes.append("no GPS fix")
     v.note = "; ".join(notes)
-    v.thumbnail_png = thumbnail_png(enu) if enu else text_thumbnail_png("no track: " + v.note)
+    if enu and max(_extent_m(*xy) for xy in enu.values()) >= MIN_EXTENT_M:
+        v.thumbnail_png = thumbnail_png(enu)
+    else:
+        v.thumbnail_png = text_thumbnail_png(f"the track stays within {MIN_EXTENT_M:.0f} m of its start" if enu
+                                             else v.note)
     return v
+
+
+#: A track smaller than this (m) across is drawn as text: a dot says nothing.
+MIN_EXTENT_M = 1.0
+
+
+def _extent_m(e, n) -> float:
+    e = np.asarray(e, dtype=float)
+    n = np.asarray(n, dtype=float)
+    ok = np.isfinite(e) & np.isfinite(n)
+    if not ok.any():
+        return 0.0
+    return float(max(np.ptp(e[ok]), np.ptp(n[ok])))
 
 
 def anchor(walk_id: str) -> str:

@@ -329,3 +329,10 @@ def test_qt_empty_cell_row_dropped_and_counted(tmp_path):
     lines[4] = lines[4].replace("0.2 \t", " \t", 1)  # second data row: accel_y empty
     w = walktraj.load(write(tmp_path, "log.txt", "\n".join(lines)))
     assert len(w.accel) == 4 and kinds(w) == {"missing-value": 1} and len(w.gyro) == 5
+
+
+def test_folder_holding_one_zip_loads_it(tmp_path):
+    z = tmp_path / "export.zip"
+    with zipfile.ZipFile(z, "w") as f:
+        f.writestr("walk.csv", f"{HEADER}\n" + plain_rows([0, 0.1]))
+    assert len(walktraj.load(tmp_path).accel) == 2

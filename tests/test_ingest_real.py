@@ -20,8 +20,10 @@ PHYPHOX = DATA / "phyphox-android-loop"
 OX_VAL = DATA / "oxford-stepcounter" / "validation" / "user1_hand_1506421989895.csv"
 OX_PIX = DATA / "oxford-stepcounter" / "optimisation" / "Pixel_Jamie_Hard_InHand_1"
 
-ALL_LOGS = [WALK, SET1, SET2, QT, V5, SLOGGER, PHYPHOX, PHYPHOX / "Accelerometer.csv", OX_VAL, OX_PIX,
-            OX_PIX / "accelerometer.csv"]
+#: Every file, folder and zip of the mirror that is (or holds exactly one) log.
+ALL_LOGS = [WALK, SET1, SET2, QT, V5, V5.parent, SLOGGER, SLOGGER.parent, PHYPHOX,
+            *[PHYPHOX / f"{n}.csv" for n in ("Accelerometer", "Gyroscope", "Magnetometer", "Location")],
+            OX_VAL, OX_VAL.parent, OX_PIX, OX_PIX / "accelerometer.csv", OX_PIX / "stepcounter.csv", OX_PIX.parent]
 
 
 @pytest.fixture(scope="module")
@@ -204,3 +206,15 @@ def test_every_log_loads_with_consistent_streams(path):
         if name != "reference_steps":
             assert np.all(np.diff(s.t) > 0), name
     assert np.all(np.isfinite(w.accel.xyz))
+
+
+@pytest.mark.parametrize("name", ["Gyroscope.csv", "Location.csv"])
+def test_phyphox_sensor_file_loads_its_export(name):
+    a, b = walktraj.load(PHYPHOX / name), walktraj.load(PHYPHOX)
+    assert a.source == b.source and len(a.gyro) == len(b.gyro) and len(a.gps) == len(b.gps)
+
+
+@pytest.mark.parametrize("folder", [DATA, THESIS])
+def test_folder_of_several_logs_is_refused(folder):
+    with pytest.raises(walktraj.ingest.LogFormatError, match=r"holds \d+ logs"):
+        walktraj.load(folder)

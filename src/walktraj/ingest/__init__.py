@@ -20,6 +20,7 @@ what was expected; everything a reader changes is counted in ``walk.repairs``.
 """
 from __future__ import annotations
 
+import io
 import os
 import zipfile
 from pathlib import Path
@@ -27,7 +28,7 @@ from pathlib import Path
 from ..walk import Walk
 from ._common import HEAD_BYTES, Container, LogFormatError, looks_binary, quote
 from .oxford import is_oxford_accel, is_oxford_steps, is_oxford_validation, read_oxford_folder, read_oxford_validation
-from .phyphox import is_phyphox_header, read_phyphox_file, read_phyphox_folder
+from .phyphox import SENSOR_FILES, is_phyphox_header, read_phyphox_file, read_phyphox_folder
 from .plain import is_plain, read_plain
 from .qtapp import is_qt_header, read_qtapp
 from .sensorlog import is_sensorlog_header, read_sensorlog
@@ -112,6 +113,11 @@ def _load_file(p: Path, head: bytes) -> Walk:
         # one file of a Sensor Logger export: its siblings belong to it (gravity, metadata ...)
         return read_sensorlogger(Container.from_dir(p.parent), "")
     if is_phyphox_header(line):
+        # a per-sensor file of a phyphox export: the export it belongs to (as for Sensor Logger)
+        acc = p.parent / "Accelerometer.csv"
+        if p.name in SENSOR_FILES[:4] and acc.is_file() and is_phyphox_header(_first_line(acc.read_bytes()[:4096])):
+            names = [*SENSOR_FILES, "meta/time.csv", "meta/device.csv"]
+            return read_phyphox_folder(Container.from_files(p.parent, names), "")
         return read_phyphox_file(p, p.read_bytes())
     if is_oxford_validation(head):
         return read_oxford_validation(p, p.read_bytes())
@@ -121,49 +127,66 @@ def _load_file(p: Path, head: bytes) -> Walk:
 
 
 def _load_container(c: Container, p: Path) -> Walk:
-    """A folder or zip: a per-sensor export, or one log file inside."""
+    """A folder or zip: one per-sensor export, or one log file inside (or, for a folder, one zip).
+
+    Every log found is a candidate; more than one is ambiguous and refused, naming them.
+    """
     kind = "zip" if c._sep == "!" else "folder"
-    meta = c.find("Metadata.csv")
-    if meta and is_sensorlogger_metadata(_first_line(c.head(meta))):
-        return read_sensorlogger(c, c.folder_of(meta))
-    for name in ("Accelerometer.csv", "TotalAcceleration.csv"):
-        m = c.find(name)
-        if m and is_sensorlogger_header(_first_line(c.head(m))):
-            return read_sensorlogger(c, c.folder_of(m))
-    for name in ("Accelerometer.csv", "Gyroscope.csv", "Magnetometer.csv", "Raw Data.csv"):
-        m = c.find(name)
-        if m and is_phyphox_header(_first_line(c.head(m))):
-            return read_phyphox_folder(c, c.folder_of(m))
-    acc = c.find("accelerometer.csv")
-    if acc and is_oxford_accel(c.head(acc, HEAD_BYTES)):
-        return read_oxford_folder(c, c.folder_of(acc))
-    plain = c.find("walk.csv")
-    if plain and is_plain(c.head(plain, HEAD_BYTES)):
-        return read_plain(c, plain)
-    # one log file inside (SensorLog zips hold one CSV); several logs are ambiguous
-    found = []
-    for name in c.names:
-        if not name.lower().endswith((".csv", ".txt")):
+    cands: dict[str, object] = {}  # where -> loader, in order found
+
+    def base(n):
+        return n.rsplit("/", 1)[-1].lower()
+
+    def claim(folder, what, loader):
+        key = f"{folder or '.'}/ ({what})"
+        if not any(k.split("/ (")[0] == (folder or ".") for k in cands):
+            cands[key] = loader
+
+    for n in c.names:
+        b, folder = base(n), c.folder_of(n)
+        if folder.rsplit("/", 1)[-1] == "meta":
+            continue  # phyphox's meta/ belongs to the export above it
+        if b == "metadata.csv" and is_sensorlogger_metadata(_first_line(c.head(n))):
+            claim(folder, "Sensor Logger", lambda f=folder: read_sensorlogger(c, f))
+        elif b in ("accelerometer.csv", "totalacceleration.csv"):
+            head = c.head(n, HEAD_BYTES)
+            line = _first_line(head)
+            if is_sensorlogger_header(line):
+                claim(folder, "Sensor Logger", lambda f=folder: read_sensorlogger(c, f))
+            elif is_phyphox_header(line):
+                claim(folder, "phyphox", lambda f=folder: read_phyphox_folder(c, f))
+            elif is_oxford_accel(head):
+                claim(folder, "Oxford", lambda f=folder: read_oxford_folder(c, f))
+        elif b in ("gyroscope.csv", "magnetometer.csv", "raw data.csv") and is_phyphox_header(_first_line(c.head(n))):
+            claim(folder, "phyphox", lambda f=folder: read_phyphox_folder(c, f))
+        elif b == "walk.csv" and is_plain(c.head(n, HEAD_BYTES)):
+            claim(folder, "walktraj-csv", lambda m=n: read_plain(c, m))
+    claimed = {k.split("/ (")[0] for k in cands}
+    # single log files (SensorLog zips hold one CSV) outside the exports found
+    for n in c.names:
+        if (c.folder_of(n) or ".") in claimed or not n.lower().endswith((".csv", ".txt")):
             continue
-        head = c.head(name, HEAD_BYTES)
+        head = c.head(n, HEAD_BYTES)
         if not head.strip() or looks_binary(head):
             continue
         line = _first_line(head)
-        if is_sensorlog_header(line) or is_qt_header(line) or is_oxford_validation(head):
-            found.append((name, line, head))
-    if len(found) > 1:
-        raise LogFormatError(p, f"{kind} holds {len(found)} logs ({', '.join(n for n, _, _ in found[:6])}"
-                                f"{' ...' if len(found) > 6 else ''}); load one of them")
-    if found:
-        name, line, head = found[0]
         if is_sensorlog_header(line):
-            import io
-
-            return read_sensorlog(p, io.BytesIO(c.read(name)), name=name) if kind == "zip" \
-                else read_sensorlog(p / name)
-        if is_qt_header(line):
-            return read_qtapp(c.label(name), c.read(name))
-        return read_oxford_validation(c.label(name), c.read(name))
+            if kind == "zip":
+                cands[n] = lambda m=n: read_sensorlog(p, io.BytesIO(c.read(m)), name=m)
+            else:
+                cands[n] = lambda m=n: read_sensorlog(p / m)
+        elif is_qt_header(line):
+            cands[n] = lambda m=n: read_qtapp(c.label(m), c.read(m))
+        elif is_oxford_validation(head):
+            cands[n] = lambda m=n: read_oxford_validation(c.label(m), c.read(m))
+    if len(cands) > 1:
+        names = [k.replace("/ (", " (") for k in cands]
+        raise LogFormatError(p, f"{kind} holds {len(cands)} logs ({', '.join(names[:6])}"
+                                f"{' ...' if len(names) > 6 else ''}); load one of them")
+    if cands:
+        return next(iter(cands.values()))()
+    zips = [n for n in c.names if n.lower().endswith(".zip")] if kind == "folder" else []
+    if len(zips) == 1 and zipfile.is_zipfile(p / zips[0]):
+        return load(p / zips[0])  # a folder holding one exported zip
     listed = ", ".join(c.names[:8]) + (" ..." if len(c.names) > 8 else "")
     raise LogFormatError(p, f"{kind} holds no log of a known format (files: {listed or 'none'}); {_supported()}")
-

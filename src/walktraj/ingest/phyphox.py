@@ -2,7 +2,8 @@
 
 Accepted: the export's folder or zip of per-sensor CSVs (``Accelerometer.csv``, ``Gyroscope.csv``,
 ``Magnetometer.csv``, ``Location.csv``, optional ``meta/time.csv`` and ``meta/device.csv``), or one
-CSV on its own (a per-sensor file, or the ``Raw Data.csv`` of an experiment). Headers are quoted
+CSV on its own (the ``Raw Data.csv`` of an experiment). A per-sensor file given to :func:`walktraj.load`
+beside an ``Accelerometer.csv`` loads the export it belongs to. Headers are quoted
 names with units, ``"Time (s)","X (m/s^2)",...``; columns are mapped by name and the stream by
 unit: ``m/s^2`` -> ``walk.accel``, ``rad/s`` -> ``walk.gyro``, ``µT`` -> ``walk.mag``, for columns
 named ``X/Y/Z`` or ``<Quantity> x/y/z`` (e.g. ``"Acceleration x (m/s^2)"``, ``"Gyroscope x (rad/s)"``,

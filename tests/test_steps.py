@@ -244,3 +244,11 @@ def test_cli_gps_model_without_gps_is_a_user_error(capsys):
 
     assert main(["steps", str(datasets.path("phyphox-android-loop")), "--length", "gps"]) == 2
     assert "GPS" in capsys.readouterr().err
+
+
+def test_nonfinite_rows_are_bridged_and_reported():
+    walk, truth = synthetic_walk(50, 1.8, seed=13)
+    walk.accel.xyz[1000:1010] = np.nan  # half a second in the middle of the bout
+    r = steps.detect_steps(walk)
+    assert r.params["nonfinite_bridged"] == 10
+    assert abs(r.count - len(truth)) <= 1

@@ -206,6 +206,8 @@ def vertical_acceleration(walk: Walk) -> tuple[np.ndarray, np.ndarray, float]:
         The grid's rate (Hz).
     """
     acc = np.asarray(walk.accel.xyz, dtype=float)
+    # Non-finite rows are bridged by the interpolation onto the uniform grid; detect_steps reports
+    # how many (StepResult.params["nonfinite_bridged"]).
     ok = np.all(np.isfinite(acc), axis=1)
     if ok.sum() < 10:
         raise ValueError(f"{walk.source}: fewer than 10 finite accelerometer samples")
@@ -425,7 +427,8 @@ def _detect_default(walk: Walk) -> StepResult:
                 "min_std_mps2": MIN_STD_MPS2, "min_autocorr": MIN_AUTOCORR,
                 "merge_gap_s": MERGE_GAP_S, "min_segment_s": MIN_SEGMENT_S,
                 "band": (BAND_LOW, BAND_HIGH), "min_interval_fraction": MIN_INTERVAL_FRACTION,
-                "min_prominence_fraction": MIN_PROMINENCE_FRACTION, "rate_hz": fs},
+                "min_prominence_fraction": MIN_PROMINENCE_FRACTION, "rate_hz": fs,
+                "nonfinite_bridged": int(np.sum(~np.all(np.isfinite(walk.accel.xyz), axis=1)))},
     )
 
 

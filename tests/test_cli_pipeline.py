@@ -162,7 +162,8 @@ def test_process_writes_every_output(thesis_run):
     for name in ("map.html", "track.geojson", "track.gpx", "steps.csv", "summary.json"):
         assert (thesis_run / name).stat().st_size > 0, name
     figs = sorted(p.name for p in (thesis_run / "figures").glob("*.png"))
-    assert figs == ["01_accel_intervals.png", "01_raw_streams.png", "04_steps.png", "05_track.png"]
+    assert figs == ["01_accel_intervals.png", "01_raw_streams.png", "03_compass_vs_phone.png", "04_steps.png",
+                    "05_track.png"]
 
 
 def test_process_steps_are_chapter_4s(thesis_run):

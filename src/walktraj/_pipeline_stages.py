@@ -135,14 +135,17 @@ def stage_map(*, walk, options, out: Path, files: dict, layers: dict, title: str
 def stage_figures(*, walk, options, out: Path, files: dict, layers: dict, title: str, **_) -> dict | None:
     """The chapter figures of this walk as PNG, drawn by the chapters' own plot helpers.
 
-    Chapter 1: raw streams and sample intervals; chapter 4: the detection signal with the steps;
-    chapter 5: the track (trimmed like the map) on the local plane.
+    Chapter 1: raw streams and sample intervals; chapter 3: the compass heading against the phone's
+    own (or the field's disturbance flags when the phone logged no heading); chapter 4: the detection
+    signal with the steps; chapter 5: the track and the GPS fixes on the walk's local plane, trimmed
+    like the map.
     """
     if not options.figures:
         raise _Skip("--no-figures")
+    from .plots import fusion as p_fusion
     from .plots import ingest as p_ingest
+    from .plots import magnetometer as p_mag
     from .plots import steps as p_steps
-    from .track import Track
 
     d = out / "figures"
     d.mkdir(exist_ok=True)
@@ -157,13 +160,25 @@ def stage_figures(*, walk, options, out: Path, files: dict, layers: dict, title:
     save(p_ingest.raw_streams(walk, f"{title}: raw streams"), "01_raw_streams")
     save(p_ingest.interval_histogram(walk.accel.t, f"{title}: accelerometer sample intervals", what="sample"),
          "01_accel_intervals")
+    src = layers.get("_sources")
+    ch = getattr(src, "compass", None)
+    if ch is not None:
+        if walk.heading is not None and np.isfinite(walk.heading.true_deg).any():
+            save(p_mag.heading_vs_phone({f"compass ({ch.calibration} calibration)": (ch.t, ch.true_deg)},
+                                        walk.heading.t, walk.heading.true_deg,
+                                        f"{title}: compass heading vs the phone's (true north)", "phone"),
+                 "03_compass_vs_phone")
+        else:
+            save(p_mag.disturbance(ch, f"{title}: magnetic field"), "03_field")
     res = layers.get("_steps")
     if res is not None and res.count:
         save(p_steps.steps_figure(res, f"{title}: steps ({res.method} detector)"), "04_steps")
     tr = layers.get("_track_enu")
     if tr is not None and len(tr[1]):
-        t = np.arange(len(tr[1]), dtype=float)
-        save(p_steps.tracks_figure([Track(t, tr[1], tr[2], tr[0])], f"{title}: {tr[0]} track ({options.method})"),
+        gps = layers.get("_gps")
+        g_en = src.plane.to_enu(gps.lat, gps.lon) if gps is not None and src is not None and src.plane else None
+        save(p_fusion.paths({tr[0]: (tr[1], tr[2])}, f"{title}: {tr[0]} track and GPS fixes, trimmed as on the map",
+                            gps=g_en),
              "05_track")
     files["figures"] = written
     return {"count": len(written)}

@@ -312,12 +312,14 @@ def test_calibration_log_with_full_coverage_is_used_in_3d():
     hard = np.array([20.0, -15.0, 10.0])
     heads = np.concatenate([np.full(600, 60.0), np.full(600, 150.0)])
     walk, mf = synthetic_walk(heads, hard=hard)
-    R = Rotation.random(800, random_state=rng).as_matrix()
+    # A slow figure-eight waving: yaw round and round, pitch and roll through +-80 / +-60 degrees.
+    t = np.arange(3000) / 50.0
+    eul = np.column_stack([18.0 * t, 80 * np.sin(2 * np.pi * t / 23.0), 60 * np.sin(2 * np.pi * t / 17.0)])
+    R = Rotation.from_euler("zxy", eul, degrees=True).as_matrix()  # device -> world
     b = earth_field(mf.total_uT, mf.inclination_deg)
-    cal_mag = R.transpose(0, 2, 1) @ b + hard
-    t = np.arange(800) / 50.0
-    cal = Walk("cal", Metadata(format="synthetic"), Accelerometer(t, np.tile([0, 0, 9.8], (800, 1))),
-               mag=Magnetometer(t, cal_mag))
+    cal_mag = R.transpose(0, 2, 1) @ b + hard + rng.normal(scale=0.2, size=(len(t), 3))
+    cal_acc = R.transpose(0, 2, 1) @ [0, 0, 9.80665]
+    cal = Walk("cal", Metadata(format="synthetic"), Accelerometer(t, cal_acc), mag=Magnetometer(t, cal_mag))
     ch = mg.compass_heading(walk, calibration_walk=cal)
     assert ch.calibration == "3-D" and "calibration log" in ch.reason
     assert np.allclose(ch.cal.fit.center, hard, atol=0.2)
@@ -409,3 +411,50 @@ def test_heading_command_refuses_a_log_without_magnetometer(capsys):
     rc = main(["heading", str(datasets.path("oxford-user1-hand"))])
     assert rc == 2
     assert "no magnetometer" in capsys.readouterr().err
+
+
+def test_a_well_spread_field_from_a_phone_that_never_turned_over_is_refused():
+    # Indoor disturbances can spread the field in every direction while the phone only turned
+    # about its up axis: the attitude, not the field, says the 3-D fit is not determined.
+    rng = np.random.default_rng(13)
+    raw = 50.0 * unit_sphere(1000, rng)
+    assert mg.coverage(raw).enough_3d
+    with pytest.raises(mg.CalibrationError, match="attitude spread"):
+        mg.fit_ellipsoid(raw, up=np.tile([0.0, 0.05, 1.0], (1000, 1)) + rng.normal(scale=0.02, size=(1000, 3)))
+
+
+def _sway_walk(with_gyro):
+    """Phone held level at heading 70, swaying +-6 degrees in pitch at 1.8 Hz (a real rotation, seen
+    by the gyro) while the accelerometer also sees a vertical bounce at the same frequency."""
+    rate = 50.0
+    t = np.arange(3000) / rate
+    pitch = 6.0 * np.sin(2 * np.pi * 1.8 * t)
+    R = Rotation.from_euler("ZX", np.column_stack([-70.0 * np.ones_like(t), pitch]), degrees=True).as_matrix()
+    mf = mg.model_field(-33.889, 151.193, datetime(2015, 5, 21))
+    b = earth_field(mf.total_uT, mf.inclination_deg)
+    Rt = R.transpose(0, 2, 1)
+    mag = Rt @ b
+    bounce = 2.0 * np.sin(2 * np.pi * 1.8 * t + 1.0)
+    acc = Rt @ [0, 0, 9.80665] + (Rt @ [0, 0, 1.0]) * bounce[:, None]
+    # Body rate about the device x axis: d(pitch)/dt.
+    w = np.column_stack([np.radians(np.gradient(pitch, t)), np.zeros_like(t), np.zeros_like(t)])
+    meta = Metadata(format="synthetic", start_utc=datetime(2015, 5, 21, 3, 11, tzinfo=timezone.utc))
+    one = np.ones(2)
+    gps = GPS(np.arange(2.0), -33.889 * one, 151.193 * one, 0 * one, np.nan * one, np.nan * one, one, one)
+    from walktraj.walk import Gyroscope
+
+    gyro = Gyroscope(t, w) if with_gyro else None
+    return Walk("sway", meta, Accelerometer(t, acc), gyro=gyro, mag=Magnetometer(t, mag), gps=gps)
+
+
+def test_gyro_puts_back_the_sway_the_low_pass_removes():
+    # Heading of the top of the phone: 70 degrees throughout (the sway is about the x axis).
+    with_gyro = mg.compass_heading(_sway_walk(True))
+    without = mg.compass_heading(_sway_walk(False))
+    err_g = np.abs(angdiff(with_gyro.magnetic_deg, 70.0))[200:-200]
+    err_a = np.abs(angdiff(without.magnetic_deg, 70.0))[200:-200]
+    # Not zero: the bounce along the swaying up axis rectifies into a ~0.3 degree tilt bias
+    # (0.5 * 6 deg * 2 m/s^2 * cos(1 rad) / g), which the steep inclination doubles in heading.
+    assert np.percentile(err_g, 95) < 1.0
+    assert np.percentile(err_a, 95) > 3 * np.percentile(err_g, 95)
+    assert "gyro above" in with_gyro.reason and "gyro" not in without.reason.split("tilt:")[1]

@@ -28,7 +28,7 @@ from datetime import date, datetime, timezone
 from functools import lru_cache
 
 import numpy as np
-from scipy import ndimage, signal
+from scipy import integrate, ndimage, signal
 
 from .angles import angdiff, interp_angle, wrap360
 from .attitude import thesis_tilt
@@ -47,6 +47,13 @@ MIN_SECTORS_2D = 0.75
 #: A fitted ellipsoid whose longest / shortest radius exceeds this is not a phone's soft iron
 #: (which distorts by a few percent to tens of percent): the fit is refused as ill-determined.
 MAX_AXIS_RATIO = 2.0
+#: Attitude coverage, from the accelerometer: the 90th percentile of the angle (degrees) between
+#: the up direction and its mean. A 3-D fit needs the phone turned over (at least this much: a
+#: figure eight reaches about 90), otherwise the hard iron along the mean up axis cannot be told
+#: from the vertical field, however spread the field samples look (indoor disturbances spread
+#: them too). A 2-D ring fit needs the phone held at one attitude (at most this much).
+MIN_ATTITUDE_SPREAD_3D_DEG = 30.0
+MAX_ATTITUDE_SPREAD_2D_DEG = 30.0
 #: Gravity low-pass cut-off (Hz) for tilt: below the step frequency (~1.5-2.5 Hz).
 GRAVITY_CUTOFF_HZ = 0.5
 #: Disturbance thresholds: field strength off the reference by more than this fraction, or
@@ -81,6 +88,8 @@ class Coverage:
     sectors_2d : float
         Share (0-1) of 24 sectors of the angle around the centre, in the plane of the two largest
         principal axes, that hold at least one sample (how much of a ring is covered).
+    attitude_spread_deg : float or None
+        How far the phone's up direction moved (:func:`attitude_spread_deg`), when known.
     """
 
     n: int
@@ -88,15 +97,19 @@ class Coverage:
     spread_ratio: float
     normal: np.ndarray
     sectors_2d: float
+    attitude_spread_deg: float | None = None
 
     @property
     def enough_3d(self) -> bool:
-        return self.n >= 10 and self.spread_ratio >= MIN_SPREAD_RATIO_3D
+        att_ok = self.attitude_spread_deg is None or self.attitude_spread_deg >= MIN_ATTITUDE_SPREAD_3D_DEG
+        return self.n >= 10 and self.spread_ratio >= MIN_SPREAD_RATIO_3D and att_ok
 
     def describe(self) -> str:
+        att = ("" if self.attitude_spread_deg is None else
+               f", attitude spread {self.attitude_spread_deg:.0f} deg (3-D needs >= {MIN_ATTITUDE_SPREAD_3D_DEG:.0f})")
         return (f"{self.n} samples, principal spreads {self.spreads[0]:.1f}/{self.spreads[1]:.1f}/"
-                f"{self.spreads[2]:.1f} µT (ratio {self.spread_ratio:.2f}, 3-D needs >= {MIN_SPREAD_RATIO_3D}), "
-                f"{100 * self.sectors_2d:.0f}% of the ring's sectors")
+                f"{self.spreads[2]:.1f} µT (ratio {self.spread_ratio:.2f}, 3-D needs >= {MIN_SPREAD_RATIO_3D})"
+                f"{att}, {100 * self.sectors_2d:.0f}% of the ring's sectors")
 
 
 def coverage(xyz: np.ndarray) -> Coverage:
@@ -190,7 +203,19 @@ class EllipsoidFit:
         return p[..., 0], p[..., 1], p[..., 2]
 
 
-def fit_ellipsoid(xyz: np.ndarray, check: bool = True) -> EllipsoidFit:
+def attitude_spread_deg(up: np.ndarray) -> float:
+    """90th percentile of the angle (degrees) between up directions ``up`` (n, 3) and their mean."""
+    u = np.asarray(up, dtype=float)
+    u = u[np.isfinite(u).all(axis=1)]
+    u = u / np.linalg.norm(u, axis=1, keepdims=True)
+    m = u.mean(axis=0)
+    if np.linalg.norm(m) < 1e-9:
+        return 180.0
+    m /= np.linalg.norm(m)
+    return float(np.percentile(np.degrees(np.arccos(np.clip(u @ m, -1, 1))), 90))
+
+
+def fit_ellipsoid(xyz: np.ndarray, check: bool = True, up: np.ndarray | None = None) -> EllipsoidFit:
     """Ellipsoid fit by algebraic least squares on a general quadric (the thesis' "ellipsoid fit").
 
     Solves ``D v = 1`` in the least-squares sense with rows
@@ -206,6 +231,9 @@ def fit_ellipsoid(xyz: np.ndarray, check: bool = True) -> EllipsoidFit:
         Refuse (raise :class:`CalibrationError`) when the samples do not cover enough orientations
         to determine an ellipsoid, or the quadric found is not a plausible ellipsoid. With
         ``check=False`` only a quadric that is not an ellipsoid at all raises.
+    up : ndarray, shape (n, 3), optional
+        The phone's up direction per sample (from the accelerometer). When given, the attitude
+        must also have changed by ``MIN_ATTITUDE_SPREAD_3D_DEG`` (see :func:`attitude_spread_deg`).
 
     Returns
     -------
@@ -214,6 +242,8 @@ def fit_ellipsoid(xyz: np.ndarray, check: bool = True) -> EllipsoidFit:
     x = np.asarray(xyz, dtype=float)
     x = x[np.isfinite(x).all(axis=1)]
     cov = coverage(x)
+    if up is not None:
+        cov.attitude_spread_deg = attitude_spread_deg(up)
     if check and not cov.enough_3d:
         raise CalibrationError(f"too few orientations for a 3-D ellipsoid fit: {cov.describe()}")
     if len(x) < 9:
@@ -526,6 +556,56 @@ def gravity_up(t_acc: np.ndarray, acc: np.ndarray, t_out: np.ndarray,
     return up / np.linalg.norm(up, axis=1, keepdims=True)
 
 
+def tilt_up(walk, t_out: np.ndarray, cutoff_hz: float = GRAVITY_CUTOFF_HZ) -> tuple[np.ndarray, str]:
+    """Unit up vector (device frame) at ``t_out``: accelerometer below ``cutoff_hz``, gyro above.
+
+    A complementary filter written without a loop. The low band is :func:`gravity_up` (the
+    specific force low-passed at zero phase). The high band is the small rotation the gyro measured
+    in the same band: its integrated rate, high-passed at the same cut-off (which also removes its
+    bias), turns the low-band up vector by ``du = -theta x u`` (a vector fixed in the world, seen
+    from a rotating device). So the sway of the hand at the step frequency, which the low-pass
+    removes from the accelerometer, is put back from the gyro, while the steps' accelerations stay
+    out. The small-angle form holds because the band above the cut-off carries only a few degrees.
+    Without a gyro, the low band alone.
+
+    Parameters
+    ----------
+    walk : Walk
+        ``accel`` (m/s^2, specific force) and optionally ``gyro`` (rad/s), each on its own clock;
+        the gyro is interpolated to the accelerometer's times explicitly.
+    t_out : ndarray, shape (m,)
+        Times (s) to return the up vector at.
+    cutoff_hz : float
+        Cross-over frequency (Hz).
+
+    Returns
+    -------
+    up : ndarray, shape (m, 3)
+    how : str
+        One line saying which bands came from which sensor.
+    """
+    ta = np.asarray(walk.accel.t, dtype=float)
+    a = np.asarray(walk.accel.xyz, dtype=float)
+    ok = np.isfinite(a).all(axis=1)
+    ta, a = ta[ok], a[ok]
+    fs = 1.0 / float(np.median(np.diff(ta)))
+    low = gravity_up(ta, a, ta, cutoff_hz)
+    how = f"accelerometer low-passed at {cutoff_hz:g} Hz (zero phase)"
+    g = walk.gyro
+    if g is not None and len(g) > 30 and cutoff_hz < 0.45 * fs:
+        gok = np.isfinite(g.xyz).all(axis=1)
+        w = np.column_stack([np.interp(ta, g.t[gok], g.xyz[gok, k]) for k in range(3)])
+        # Trapezoid rule: a rectangle sum lags half a sample (7 degrees of phase at 1.8 Hz, 50 Hz).
+        theta = integrate.cumulative_trapezoid(w, ta, axis=0, initial=0.0)
+        b, aa = signal.butter(2, cutoff_hz / (fs / 2), "high")
+        theta = signal.filtfilt(b, aa, theta, axis=0, padlen=min(60, len(ta) - 1))
+        low = low - np.cross(theta, low)
+        low /= np.linalg.norm(low, axis=1, keepdims=True)
+        how += f", gyro above {cutoff_hz:g} Hz (complementary, zero phase)"
+    up = np.column_stack([np.interp(t_out, ta, low[:, k]) for k in range(3)])
+    return up / np.linalg.norm(up, axis=1, keepdims=True), how
+
+
 def heading_from_field(m: np.ndarray, up: np.ndarray | None = None) -> np.ndarray:
     """Magnetic heading (degrees, [0, 360)) of the phone, tilt compensated, from the axis convention.
 
@@ -698,9 +778,11 @@ def choose_calibration(walk, calibration_walk=None, model: ModelField | None = N
                       + ("; " + "; ".join(notes) if notes else ""))
         return True
 
+    up, _ = tilt_up(walk, walk.mag.t)
     if calibration_walk is not None and calibration_walk.mag is not None:
         try:
-            cal = Calibration("3-D", "calibration log", "", fit_ellipsoid(calibration_walk.mag.xyz), radius)
+            up_c, _ = tilt_up(calibration_walk, calibration_walk.mag.t)
+            cal = Calibration("3-D", "calibration log", "", fit_ellipsoid(calibration_walk.mag.xyz, up=up_c), radius)
             if accept(cal, "3-D ellipsoid fitted on the calibration log") and not already:
                 return cal
         except CalibrationError as e:
@@ -710,18 +792,38 @@ def choose_calibration(walk, calibration_walk=None, model: ModelField | None = N
                            + (f"; the calibration log's fit would have passed the checks: {cal.reason}"
                               if cal.reason else ""))
     try:
-        cal = Calibration("3-D", "walk", "", fit_ellipsoid(xyz), radius)
+        cal = Calibration("3-D", "walk", "", fit_ellipsoid(xyz, up=up), radius)
         if accept(cal, "3-D ellipsoid fitted on the walk itself"):
             return cal
     except CalibrationError as e:
         notes.append(f"3-D fit on the walk refused: {e}")
-    up_mean = gravity_up(walk.accel.t, walk.accel.xyz, walk.mag.t).mean(axis=0)
-    try:
-        cal = Calibration("2-D", "walk", "", fit_horizontal(xyz, up_mean))
-        if accept(cal, "2-D horizontal ellipse fitted on the walk (phone held at one attitude)"):
-            return cal
-    except CalibrationError as e:
-        notes.append(f"2-D fit on the walk refused: {e}")
+    up_mean = up.mean(axis=0)
+    up_mean /= np.linalg.norm(up_mean)
+    tilt90 = attitude_spread_deg(up)
+    if tilt90 > MAX_ATTITUDE_SPREAD_2D_DEG:
+        notes.append(f"2-D fit on the walk refused: the phone's attitude varied (90% of samples within "
+                     f"{tilt90:.0f} deg of the mean up direction, a ring needs {MAX_ATTITUDE_SPREAD_2D_DEG:.0f})")
+    else:
+        try:
+            fit = fit_horizontal(xyz, up_mean)
+            label = (f"2-D horizontal ellipse fitted on the walk (phone held at one attitude, 90% within "
+                     f"{tilt90:.0f} deg)")
+            if model is not None:
+                # The ring cannot see the hard iron along the mean up axis, but a tilting phone
+                # leaks it into the horizontal. The model's vertical field pins it: the field's up
+                # component must be -down.
+                ok = np.isfinite(xyz).all(axis=1)
+                vert = np.sum((xyz[ok] - fit.center) * up[ok], axis=1) + model.down_uT
+                h_up = float(np.median(vert / (up[ok] @ fit.normal)))
+                fit.center = fit.center + h_up * fit.normal
+                label += f", hard iron along the up axis {h_up:+.1f} µT from the model's vertical field"
+            else:
+                label += ", hard iron along the up axis unknown (no model field), left at 0"
+            cal = Calibration("2-D", "walk", "", fit)
+            if accept(cal, label):
+                return cal
+        except CalibrationError as e:
+            notes.append(f"2-D fit on the walk refused: {e}")
     return Calibration("none", "", "no calibration: " + "; ".join(notes))
 
 
@@ -868,7 +970,8 @@ def compass_heading(walk, calibration_walk=None, method: str = "default") -> Com
         A separate compass-calibration log (the thesis' set 2).
     method : {"default", "thesis", "raw"}
         * "default": calibration chosen by :func:`choose_calibration`, tilt compensation by the
-          axis convention with the zero-phase low-passed specific force, WMM declination.
+          axis convention with the up vector of :func:`tilt_up` (accelerometer below 0.5 Hz, gyro
+          above), WMM declination.
         * "thesis": the thesis' program: 3-D fit on the calibration log (the walk itself when
           none is given), soft iron to the shortest radius, eq. 4.3.2.2 with the program's
           filtered pitch/roll, minus 87 degrees, plus 12.33 degrees.
@@ -886,7 +989,7 @@ def compass_heading(walk, calibration_walk=None, method: str = "default") -> Com
     t = walk.mag.t
     xyz = walk.mag.xyz
     model, model_note = walk_model_field(walk)
-    up = gravity_up(walk.accel.t, walk.accel.xyz, t)
+    up, tilt_note = tilt_up(walk, t)
 
     if method == "thesis":
         src = calibration_walk if calibration_walk is not None else walk
@@ -909,6 +1012,7 @@ def compass_heading(walk, calibration_walk=None, method: str = "default") -> Com
             cal = choose_calibration(walk, calibration_walk, model)
             m = cal.apply(xyz)
             mag_deg = heading_from_field(m, up)
+            cal.reason += f"; tilt: {tilt_note}"
         if model is not None:
             dec, dec_src = model.declination_deg, model_note
         else:
@@ -966,10 +1070,10 @@ def reference_kind(walk) -> str:
     if walk.heading is None:
         return "none in the log"
     fmt = walk.meta.format
-    if fmt.startswith("sensorlog"):
-        return "iOS CLHeading (tilt-compensated, calibrated, fused by iOS)"
     if fmt == "sensorlogger":
         return "Sensor Logger Compass.csv: atan2(-mx, my) of the OS-calibrated field, not tilt-compensated"
+    if fmt.startswith("sensorlog"):
+        return "iOS CLHeading (tilt-compensated, calibrated, fused by iOS)"
     return f"the log's heading ({fmt})"
 
 
@@ -1005,24 +1109,22 @@ def sensorlog_field_columns(path) -> dict[str, np.ndarray]:
     return out
 
 
-def sensorlogger_compass_check(path, walk) -> dict:
-    """How Sensor Logger's ``Compass.csv`` bearing relates to its OS-calibrated ``Magnetometer.csv``.
-
-    Sensor Logger's "compass" is not an independent heading: it is ``atan2(-mx, my)`` of the
-    calibrated field, with no tilt compensation. This measures that on a log, so the book can say
-    what its comparison means.
+def sensorlogger_calibrated_field(path, walk) -> tuple[np.ndarray, np.ndarray]:
+    """Sensor Logger's OS-calibrated ``Magnetometer.csv`` on the walk's time base.
 
     Parameters
     ----------
     path : path-like
         The Sensor Logger zip.
     walk : Walk
-        The same log loaded (for its time origin ``meta.t0_unix`` and ``heading``).
+        The same log loaded (for its time origin ``meta.t0_unix``).
 
     Returns
     -------
-    dict with ``max_abs_diff_deg`` and ``median_abs_diff_deg`` between the Compass bearing and
-    ``atan2(-mx, my)`` of Magnetometer.csv interpolated to the bearing times, and ``n``.
+    t : ndarray, shape (n,)
+        Times (s) from the walk's origin.
+    xyz : ndarray, shape (n, 3)
+        Field (µT), device frame.
     """
     import io
     import zipfile
@@ -1032,10 +1134,57 @@ def sensorlogger_compass_check(path, walk) -> dict:
     with zipfile.ZipFile(str(path)) as z:
         name = next(n for n in z.namelist() if n.endswith("/Magnetometer.csv") or n == "Magnetometer.csv")
         df = pd.read_csv(io.BytesIO(z.read(name)))
-    t = df["time"].to_numpy(float) / 1e9 - walk.meta.t0_unix
-    m = df[["x", "y", "z"]].to_numpy(float)
+    return df["time"].to_numpy(float) / 1e9 - walk.meta.t0_unix, df[["x", "y", "z"]].to_numpy(float)
+
+
+def sensorlogger_compass_check(path, walk) -> dict:
+    """How Sensor Logger's ``Compass.csv`` bearing relates to its OS-calibrated ``Magnetometer.csv``.
+
+    Sensor Logger's "compass" is not an independent heading: it is ``atan2(-mx, my)`` of the
+    calibrated field, with no tilt compensation. This measures that on a log, so the book can say
+    what its comparison means.
+
+    Returns
+    -------
+    dict with ``max_abs_diff_deg`` and ``median_abs_diff_deg`` between the Compass bearing and
+    ``atan2(-mx, my)`` of Magnetometer.csv interpolated to the bearing times, and ``n``.
+    """
+    t, m = sensorlogger_calibrated_field(path, walk)
     level = heading_from_field(m)
     h = walk.heading
     ok = np.isfinite(h.magnetic_deg) & (h.t >= t[0]) & (h.t <= t[-1])
     d = np.abs(angdiff(interp_angle(h.t[ok], t, level), h.magnetic_deg[ok]))
     return {"n": int(ok.sum()), "max_abs_diff_deg": float(d.max()), "median_abs_diff_deg": float(np.median(d))}
+
+
+def calibration_vs_platform(walk, ch: CompassHeading, t_platform: np.ndarray, xyz_platform: np.ndarray) -> dict:
+    """Our calibration judged against the platform's own: both fields through the same heading formula.
+
+    The platform's calibrated field (iOS CoreMotion, Android's calibrated sensor) is interpolated to
+    the magnetometer's times, turned into a heading with the same up vectors as ours, and compared
+    with our heading: what is left is the difference between the two calibrations alone, whatever
+    the phone's own heading stream is.
+
+    Parameters
+    ----------
+    walk : Walk
+    ch : CompassHeading
+        Our heading of ``walk`` (method "default" or "raw").
+    t_platform : ndarray, shape (n,)
+        Times (s) of the platform's calibrated field.
+    xyz_platform : ndarray, shape (n, 3)
+        The platform's calibrated field (µT).
+
+    Returns
+    -------
+    dict with ``median_abs_diff_deg``, ``p95_abs_diff_deg``, ``n``.
+    """
+    ok = np.isfinite(xyz_platform).all(axis=1)
+    tp, xp = np.asarray(t_platform, dtype=float)[ok], np.asarray(xyz_platform, dtype=float)[ok]
+    inside = (ch.t >= tp[0]) & (ch.t <= tp[-1])
+    t = ch.t[inside]
+    plat = np.column_stack([np.interp(t, tp, xp[:, k]) for k in range(3)])
+    up, _ = tilt_up(walk, t)
+    d = np.abs(angdiff(ch.magnetic_deg[inside], heading_from_field(plat, up)))
+    return {"n": int(inside.sum()), "median_abs_diff_deg": float(np.median(d)),
+            "p95_abs_diff_deg": float(np.percentile(d, 95))}

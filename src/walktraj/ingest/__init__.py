@@ -48,6 +48,11 @@ def _supported() -> str:
     return "supported formats: " + "; ".join(SUPPORTED)
 
 
+def _head(path: Path, n: int) -> bytes:
+    with open(path, "rb") as f:
+        return f.read(n)
+
+
 def _first_line(head: bytes) -> str:
     return head.split(b"\n", 1)[0].decode("utf-8", errors="replace").lstrip("\ufeff").rstrip("\r")
 
@@ -82,9 +87,7 @@ def load(path) -> Walk:
         return _load_container(Container.from_dir(p), p)
     if zipfile.is_zipfile(p):
         return _load_container(Container.from_zip(p), p)
-    with open(p, "rb") as f:
-        head = f.read(HEAD_BYTES)
-    return _load_file(p, head)
+    return _load_file(p, _head(p, HEAD_BYTES))
 
 
 def _check_head(label, head: bytes) -> str:
@@ -115,7 +118,7 @@ def _load_file(p: Path, head: bytes) -> Walk:
     if is_phyphox_header(line):
         # a per-sensor file of a phyphox export: the export it belongs to (as for Sensor Logger)
         acc = p.parent / "Accelerometer.csv"
-        if p.name in SENSOR_FILES[:4] and acc.is_file() and is_phyphox_header(_first_line(acc.read_bytes()[:4096])):
+        if p.name in SENSOR_FILES[:4] and acc.is_file() and is_phyphox_header(_first_line(_head(acc, 4096))):
             names = [*SENSOR_FILES, "meta/time.csv", "meta/device.csv"]
             return read_phyphox_folder(Container.from_files(p.parent, names), "")
         return read_phyphox_file(p, p.read_bytes())

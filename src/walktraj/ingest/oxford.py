@@ -45,14 +45,14 @@ def _rows(head: bytes, n: int = 20) -> pd.DataFrame | None:
 
 
 def _is_ns(col: pd.Series) -> bool:
-    """Integer nanosecond timestamps: no decimal point, >= 1e9 ns, non-decreasing over the rows."""
-    return bool((col >= 1e9).all() and (col == col.round()).all() and (col.diff().dropna() >= 0).all())
+    """Integer nanosecond timestamps: whole numbers >= 1e9 (order is checked, and repaired, later)."""
+    return bool((col >= 1e9).all() and (col == col.round()).all())
 
 
 def is_oxford_validation(head: bytes) -> bool:
     """True for an Oxford validation trace: 7 numeric columns, ns timestamps, integer step counts."""
     r = _rows(head)
-    if r is None or r.shape[1] != 7 or not _is_ns(r[0].iloc[1:] if len(r) > 1 else r[0]):
+    if r is None or r.shape[1] != 7 or not _is_ns(r[0]):
         return False
     steps = r[[4, 5, 6]]
     first_line = head.split(b"\n", 1)[0].decode(errors="replace").split(",")

@@ -16,6 +16,10 @@ _STYLE = {
 
 
 def _style(label: str) -> dict:
+    if label.startswith("thesis fusion") and "raw" in label:
+        return dict(color="lightcoral", lw=0.8)
+    if label.startswith("thesis fusion") and "own" in label:
+        return dict(color="tab:orange", lw=1.2)
     for k, v in _STYLE.items():
         if label.startswith(k):
             return v
@@ -35,8 +39,10 @@ def heading_fusion(t_s, series: dict, title: str, ylabel: str = "heading (degree
     title : str
     """
     fig, ax = plt.subplots(figsize=(9, 3.8))
-    for label, h in series.items():
-        ax.plot(t_s, wrap360(np.asarray(h, dtype=float)), ".", ms=1.5, label=label, **{k: v for k, v in _style(label).items() if k == "color"})
+    # earlier series drawn larger, so a later one lying on top of them leaves them visible
+    sizes = np.linspace(3.5, 1.0, max(len(series), 1))
+    for (label, h), ms in zip(series.items(), sizes):
+        ax.plot(t_s, wrap360(np.asarray(h, dtype=float)), ".", ms=ms, label=label)
     ax.set_xlabel("time (s)")
     ax.set_ylabel(ylabel)
     ax.set_ylim(0, 360)

@@ -369,3 +369,13 @@ def test_sensorlogger_duplicated_rows_repaired(tmp_path):
     (folder / "Accelerometer.csv").write_text("\n".join(lines[:6] + lines[5:6] + lines[6:]) + "\n")
     w = walktraj.load(folder)
     assert len(w.accel) == 50 and {r.kind: r.count for r in w.repairs}["duplicate-timestamp"] == 1
+
+
+def test_crlf_line_endings(tmp_path):
+    q = tmp_path / "log.txt"
+    q.write_bytes(qt_text(qt_rows()).replace("\n", "\r\n").encode())
+    p = tmp_path / "walk.csv"
+    p.write_bytes(b"# start_utc=2020-01-01T00:00:00Z\r\ntime_s,ax,ay,az\r\n0,0,0,9.8\r\n0.1,0,0,9.8\r\n")
+    assert len(walktraj.load(q).accel) == 6 and "missing-stop" not in [r.kind for r in walktraj.load(q).repairs]
+    w = walktraj.load(p)
+    assert len(w.accel) == 2 and w.meta.start_utc == datetime(2020, 1, 1, tzinfo=timezone.utc)

@@ -379,3 +379,14 @@ def test_crlf_line_endings(tmp_path):
     assert len(walktraj.load(q).accel) == 6 and "missing-stop" not in [r.kind for r in walktraj.load(q).repairs]
     w = walktraj.load(p)
     assert len(w.accel) == 2 and w.meta.start_utc == datetime(2020, 1, 1, tzinfo=timezone.utc)
+
+
+@pytest.mark.parametrize("platform, value, expected_z", [("ios", -1.0, G0), ("android", 9.7, 9.7)])
+def test_sensorlogger_uncalibrated_fallback_units_by_magnitude(tmp_path, platform, value, expected_z):
+    n = 50
+    t = T0_NS + np.arange(n, dtype=np.int64) * 10_000_000
+    unc = sl_csv(t, {"z": np.full(n, value), "y": np.zeros(n), "x": np.zeros(n)})
+    folder = sl_export(tmp_path / "rec", platform=platform, extra={"AccelerometerUncalibrated.csv": unc},
+                       skip=("Gravity.csv",))
+    w = walktraj.load(folder)
+    assert np.allclose(w.accel.z, expected_z) and "Uncalibrated" in w.accel.source

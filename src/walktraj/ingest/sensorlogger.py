@@ -17,8 +17,10 @@ first sample's ``time``. Files and what they become:
     (without gravity, Android's TYPE_LINEAR_ACCELERATION) + ``Gravity.csv``; Android's sign is ours.
   - With "Standardise Units & Frames" on (``standardisation`` true in Metadata.csv) iOS values
     follow the Android sign and units.
-  - Fallback: ``AccelerometerUncalibrated.csv`` (g on iOS without standardisation, else m/s^2;
-    the unit is confirmed numerically against user + gravity when both are present).
+  - Fallback when there is no gravity file: ``AccelerometerUncalibrated.csv`` (g on iOS without
+    standardisation, else m/s^2; told apart by the median magnitude, ~1 vs ~9.8). When both are
+    present, ``meta.extra["uncalibrated_to_total_ratio"]`` records median |user + gravity| /
+    |uncalibrated| (9.85 on the iPhone 13 log, i.e. g vs m/s^2).
 
 * ``Gyroscope.csv`` (rad/s, the same on both platforms) -> ``walk.gyro``
   (``GyroscopeUncalibrated.csv`` when it is the only one).

@@ -14,6 +14,8 @@ import numpy as np
 from walktraj import datasets, steps
 
 TRUTH_TOLERANCE_PCT = 2.0
+#: Rates (Hz) the ground-truth walks are resampled to: the range phones and apps log at.
+RATES_HZ = (15.0, 17.2, 25.0, 50.0, 100.0, 200.0, 400.0)
 
 
 def main() -> int:
@@ -42,6 +44,23 @@ def main() -> int:
                 med = f"{1000 * float(np.median(off)):.0f} ms" if len(off) else "-"
                 print(f"{'':<24}  per step ({method}): {hits} matched within 0.25 s, {miss} missed, "
                       f"{extra} extra; median offset {med}")
+    print("\nthe ground-truth walks resampled to phone rates (anti-aliased) and turned into other device frames:")
+    print(f"{'walk':<24}{'variant':<28}{'ref':>6}{'thesis':>8}{'err %':>8}{'ours':>7}{'err %':>8}  target")
+    rot_x90 = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # phone upright: 90 degrees about x
+    for wid in datasets.walk_ids():
+        walk = datasets.load(wid)
+        ref = steps.reference_count(walk, datasets.entry(wid).truth)
+        if ref is None or not ref.is_truth:
+            continue
+        variants = {f"{r:g} Hz": steps.resample_walk(walk, r) for r in RATES_HZ if r <= walk.accel.rate_hz * 1.01}
+        variants["100 Hz, upright"] = steps.resample_walk(walk, 100.0, rot_x90)
+        for name, v in variants.items():
+            nt, nd = steps.detect_steps(v, "thesis").count, steps.detect_steps(v).count
+            te, oe = 100 * (nt - ref.count) / ref.count, 100 * (nd - ref.count) / ref.count
+            passed = abs(oe) <= TRUTH_TOLERANCE_PCT
+            ok &= passed
+            print(f"{wid:<24}{name:<28}{ref.count:>6}{nt:>8}{te:>8.2f}{nd:>7}{oe:>8.2f}  "
+                  f"|err| <= {TRUTH_TOLERANCE_PCT:g} %: {'PASS' if passed else 'FAIL'}")
     print("all targets met" if ok else "SOME TARGETS MISSED")
     return 0 if ok else 1
 

@@ -252,3 +252,20 @@ def test_nonfinite_rows_are_bridged_and_reported():
     r = steps.detect_steps(walk)
     assert r.params["nonfinite_bridged"] == 10
     assert abs(r.count - len(truth)) <= 1
+
+
+@pytest.mark.parametrize("rate", [15.0, 50.0])
+def test_foot_pad_walk_resampled_stays_within_2_percent(rate):
+    walk = datasets.load("oxford-user1-hand")
+    r = steps.detect_steps(steps.resample_walk(walk, rate))
+    assert abs(r.count - walk.reference_steps.count) <= 0.02 * walk.reference_steps.count
+
+
+def test_resample_walk_rate_and_rotation():
+    walk, _ = synthetic_walk(100, 1.8, seed=14)
+    rot = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
+    v = steps.resample_walk(walk, 20.0, rot)
+    assert np.isclose(v.accel.rate_hz, 20.0, rtol=1e-6)
+    # the rotation keeps the magnitude and moves gravity from (y, z) onto (-z, y)
+    assert np.allclose(np.median(v.accel.norm), np.median(walk.accel.norm), rtol=0.01)
+    assert np.isclose(np.median(v.accel.y), np.median(walk.accel.z), rtol=0.02)

@@ -839,3 +839,40 @@ def gps_track(walk: Walk, **gps_kw):
     if gd is None:
         return None
     return Track(gd.t_s, gd.east_m, gd.north_m, label="GPS (smoothed)")
+
+
+def resample_walk(walk: Walk, rate_hz: float, rotation: np.ndarray | None = None) -> Walk:
+    """The walk's accelerometer as a phone at ``rate_hz`` would have logged it, for robustness checks.
+
+    The specific force is low-passed (zero phase) at 0.4 x ``rate_hz`` (an anti-alias filter, as a
+    phone's sensor applies before sampling) and interpolated at the new uniform times; optionally
+    rotated into another device frame (the phone held differently). Only the accelerometer and the
+    reference steps are kept.
+
+    Parameters
+    ----------
+    walk : Walk
+    rate_hz : float
+        New rate (Hz), at most the original.
+    rotation : ndarray, shape (3, 3), optional
+        Rotation matrix applied to every sample (new = R @ old).
+
+    Returns
+    -------
+    Walk
+    """
+    from .walk import Accelerometer, Metadata
+
+    t, xyz = walk.accel.t, np.asarray(walk.accel.xyz, dtype=float)
+    ok = np.all(np.isfinite(xyz), axis=1)
+    tu, xu, fs = _uniform(t[ok], xyz[ok])
+    if rate_hz < fs:
+        xu = filters.zero_phase_lowpass(xu, fs, 0.4 * rate_hz, order=4)
+    tn = np.arange(tu[0], tu[-1], 1.0 / rate_hz)
+    xn = np.column_stack([np.interp(tn, tu, xu[:, j]) for j in range(3)])
+    if rotation is not None:
+        xn = xn @ np.asarray(rotation, dtype=float).T
+    meta = Metadata(format=walk.meta.format, app=walk.meta.app, device=walk.meta.device,
+                    platform=walk.meta.platform, extra={"resampled_from": walk.source, "rate_hz": rate_hz})
+    return Walk(source=f"{walk.source} (resampled to {rate_hz:g} Hz)", meta=meta,
+                accel=Accelerometer(t=tn, xyz=xn, source=walk.accel.source), reference_steps=walk.reference_steps)

@@ -275,3 +275,95 @@ def test_thesis_sphere_and_exact_conversions_differ_by_under_half_a_percent():
 def test_outage_windows_lie_inside_the_gps():
     w = fusion.outage_windows(np.arange(0.0, 200.0), 60.0, spacing_s=10.0)
     assert w[0] == (20.0, 80.0) and w[-1][1] <= 199.0
+
+
+# ------------------------------------------------------------------ the real thesis walk and the CLI
+
+@pytest.fixture(scope="module")
+def thesis_src():
+    from walktraj import datasets
+
+    return fusion.prepare(datasets.load("thesis-2015"), datasets.load("thesis-2015", "gyro_calibration"),
+                          datasets.load("thesis-2015", "compass_calibration"))
+
+
+def test_ekf_on_the_thesis_walk_stays_near_the_gps(thesis_src):
+    r = fusion.run_track(thesis_src.walk, "ekf", sources=thesis_src)
+    e, n = r.track.at(thesis_src.gps_t)
+    err = np.hypot(e - thesis_src.gps_e, n - thesis_src.gps_n)
+    assert np.median(err) < 5.0  # the fixes' reported accuracy is 5 m
+    assert r.details["gps_used"] > 400
+
+
+def test_gps_outage_option_withholds_fixes(thesis_src):
+    r = fusion.run_track(thesis_src.walk, "ekf", sources=thesis_src, gps_outages=[(100.0, 160.0)])
+    assert r.details["gps_withheld"] == int(np.sum((thesis_src.gps_t > 100) & (thesis_src.gps_t <= 160)))
+    assert r.details["gps_used"] <= len(thesis_src.gps_t) - r.details["gps_withheld"]
+
+
+def test_alpha_sweep_equals_running_the_fusion(thesis_src):
+    tab = fusion.alpha_sweep(thesis_src, fusion.THESIS_FINAL, alphas=(0.3,))
+    errs = []
+    for a, b in fusion.outage_windows(thesis_src.gps_t, 60.0):
+        keep = fusion.gps_mask(thesis_src.gps_t, [(a, b)])
+        j = np.flatnonzero(~keep)[-1]
+        r = fusion.run_thesis(thesis_src, fusion.THESIS_FINAL, keep, alpha_theta=0.3, alpha_p=0.3)
+        e, n = r.track().at(thesis_src.gps_t[j])
+        errs.append(np.hypot(e - thesis_src.gps_e[j], n - thesis_src.gps_n[j]))
+    assert np.isclose(tab.loc[0.3, 0.3], np.median(errs), rtol=1e-9)
+
+
+def _cli(argv, capsys):
+    from walktraj.cli import main
+
+    rc = main(argv)
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def _thesis_paths():
+    from walktraj import datasets
+
+    return [str(datasets.path("thesis-2015", r)) for r in ("log", "gyro_calibration", "compass_calibration")]
+
+
+def test_cli_track_json(capsys):
+    import json
+
+    log, g, c = _thesis_paths()
+    rc, out, _ = _cli(["track", log, "--method", "pdr", "--gyro-calibration", g, "--compass-calibration", c, "--json"],
+                      capsys)
+    assert rc == 0
+    d = json.loads(out)
+    assert d["method"] == "pdr" and d["distance_m"] > 100
+    t, lat, lon = np.array(d["track"]).T
+    assert np.all(np.diff(t) > 0) and np.all(np.abs(lat + 33.889) < 0.01) and np.all(np.abs(lon - 151.19) < 0.01)
+
+
+def test_cli_track_writes_map_and_exports_with_an_escaped_title(tmp_path, capsys):
+    from walktraj import export
+
+    log, _, _ = _thesis_paths()
+    m, gj, gx = tmp_path / "m.html", tmp_path / "t.geojson", tmp_path / "t.gpx"
+    rc, _, _ = _cli(["track", log, "--method", "thesis", "--map", str(m), "--geojson", str(gj), "--gpx", str(gx),
+                     "--title", "<script>alert(1)</script>", "--gps-outage", "100:160"], capsys)
+    assert rc == 0
+    s = m.read_text()
+    assert "<script>alert(1)" not in s and "&lt;script&gt;alert(1)" in s
+    lat, lon, t = next(iter(export.read_geojson(gj).values()))
+    glat, glon, _ = next(iter(export.read_gpx(gx).values()))
+    assert len(lat) > 1000 and np.allclose(glat, lat, atol=1e-7) and np.allclose(glon, lon, atol=1e-7)
+
+
+def test_cli_track_without_gps_refuses_a_map(tmp_path, capsys):
+    from walktraj import datasets
+
+    rc, _, err = _cli(["track", str(datasets.path("thesis-qt-app", "log")), "--map", str(tmp_path / "m.html")], capsys)
+    assert rc == 2 and "no GPS fix" in err
+
+
+def test_cli_track_rejects_a_bad_outage(capsys):
+    log, _, _ = _thesis_paths()
+    with pytest.raises(SystemExit) as e:
+        _cli(["track", log, "--gps-outage", "60-120"], capsys)
+    assert e.value.code == 2

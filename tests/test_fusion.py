@@ -140,6 +140,28 @@ def test_resumed_ekf_equals_the_full_run(ekf_run):
     assert np.allclose(r.x, full.x[k + 1:], atol=1e-9)
 
 
+def test_ekf_heading_is_right_when_walking_due_north():
+    # heading 0 with the compass noise straddling 0/360: the innovation must be wrapped
+    w = synthetic_walk(seed=7, h0_deg=0.0, bias=0.0)
+    w["rate"] = w["rate"] - np.where(np.abs(w["rate"]) > 0.2, w["rate"], 0.0)  # no turns: due north throughout
+    w["comp"] = wrap360(np.random.default_rng(8).normal(0, 5.0, len(w["ct"])))
+    s = sources(w)
+    s.compass = _Compass(w["ct"], w["comp"], np.zeros(len(w["ct"]), bool))
+    r = fusion.ekf(fusion.ekf_inputs(s))
+    assert np.max(np.abs(angdiff(r.heading_deg, 0.0))[r.t > 5]) < 10.0
+    assert r.compass_rejected == 0
+
+
+def test_disturbed_compass_seconds_are_not_used(walk):
+    s = sources(walk)
+    dist = (walk["ct"] > 100) & (walk["ct"] < 150)
+    s.compass = _Compass(walk["ct"], walk["comp"], dist)
+    inp = fusion.ekf_inputs(s)
+    used = np.isfinite(inp.compass_rad)
+    assert not np.any(used & (inp.t > 100) & (inp.t <= 150))
+    assert np.sum(used) > 200
+
+
 def test_gps_outliers_are_rejected(walk):
     w = dict(walk)
     ge = w["ge"].copy()

@@ -10,12 +10,17 @@ from __future__ import annotations
 import sys
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from walktraj import datasets, steps
 
 TRUTH_TOLERANCE_PCT = 2.0
 #: Rates (Hz) the ground-truth walks are resampled to: the range phones and apps log at.
 RATES_HZ = (15.0, 17.2, 25.0, 50.0, 100.0, 200.0, 400.0)
+#: An arbitrary grip: rotation by 30, -50 and 120 degrees about x, y, z (scipy "xyz" Euler angles).
+ROT_TILTED = Rotation.from_euler("xyz", [30, -50, 120], degrees=True).as_matrix()
+#: The phone upright: 90 degrees about x, (x, y, z) -> (x, -z, y).
+ROT_UPRIGHT = Rotation.from_euler("x", 90, degrees=True).as_matrix()
 
 
 def main() -> int:
@@ -46,14 +51,14 @@ def main() -> int:
                       f"{extra} extra; median offset {med}")
     print("\nthe ground-truth walks resampled to phone rates (anti-aliased) and turned into other device frames:")
     print(f"{'walk':<24}{'variant':<28}{'ref':>6}{'thesis':>8}{'err %':>8}{'ours':>7}{'err %':>8}  target")
-    rot_x90 = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # phone upright: 90 degrees about x
     for wid in datasets.walk_ids():
         walk = datasets.load(wid)
         ref = steps.reference_count(walk, datasets.entry(wid).truth)
         if ref is None or not ref.is_truth:
             continue
         variants = {f"{r:g} Hz": steps.resample_walk(walk, r) for r in RATES_HZ if r <= walk.accel.rate_hz * 1.01}
-        variants["100 Hz, upright"] = steps.resample_walk(walk, 100.0, rot_x90)
+        variants["17.2 Hz, upright"] = steps.resample_walk(walk, 17.2, ROT_UPRIGHT)
+        variants["17.2 Hz, tilted"] = steps.resample_walk(walk, 17.2, ROT_TILTED)
         for name, v in variants.items():
             nt, nd = steps.detect_steps(v, "thesis").count, steps.detect_steps(v).count
             te, oe = 100 * (nt - ref.count) / ref.count, 100 * (nd - ref.count) / ref.count

@@ -307,19 +307,23 @@ def test_walk_turning_full_circles_gets_a_2d_fit_that_removes_hard_iron():
     assert np.median(np.abs(angdiff(raw.magnetic_deg, heads))) > 5.0
 
 
-def test_calibration_log_with_full_coverage_is_used_in_3d():
-    rng = np.random.default_rng(12)
-    hard = np.array([20.0, -15.0, 10.0])
-    heads = np.concatenate([np.full(600, 60.0), np.full(600, 150.0)])
-    walk, mf = synthetic_walk(heads, hard=hard)
-    # A slow figure-eight waving: yaw round and round, pitch and roll through +-80 / +-60 degrees.
+def figure_eight_log(mf, hard, rng):
+    """A slow figure-eight waving: yaw round and round, pitch and roll through +-80 / +-60 degrees."""
     t = np.arange(3000) / 50.0
     eul = np.column_stack([18.0 * t, 80 * np.sin(2 * np.pi * t / 23.0), 60 * np.sin(2 * np.pi * t / 17.0)])
     R = Rotation.from_euler("zxy", eul, degrees=True).as_matrix()  # device -> world
     b = earth_field(mf.total_uT, mf.inclination_deg)
     cal_mag = R.transpose(0, 2, 1) @ b + hard + rng.normal(scale=0.2, size=(len(t), 3))
     cal_acc = R.transpose(0, 2, 1) @ [0, 0, 9.80665]
-    cal = Walk("cal", Metadata(format="synthetic"), Accelerometer(t, cal_acc), mag=Magnetometer(t, cal_mag))
+    return Walk("cal", Metadata(format="synthetic"), Accelerometer(t, cal_acc), mag=Magnetometer(t, cal_mag))
+
+
+def test_calibration_log_with_full_coverage_is_used_in_3d():
+    rng = np.random.default_rng(12)
+    hard = np.array([20.0, -15.0, 10.0])
+    heads = np.concatenate([np.full(600, 60.0), np.full(600, 150.0)])
+    walk, mf = synthetic_walk(heads, hard=hard)
+    cal = figure_eight_log(mf, hard, rng)
     ch = mg.compass_heading(walk, calibration_walk=cal)
     assert ch.calibration == "3-D" and "calibration log" in ch.reason
     assert np.allclose(ch.cal.fit.center, hard, atol=0.2)
@@ -458,3 +462,15 @@ def test_gyro_puts_back_the_sway_the_low_pass_removes():
     assert np.percentile(err_g, 95) < 1.0
     assert np.percentile(err_a, 95) > 3 * np.percentile(err_g, 95)
     assert "gyro above" in with_gyro.reason and "gyro" not in without.reason.split("tilt:")[1]
+
+
+def test_thesis_method_applies_its_two_constants():
+    # Level phone, no hard iron: eq. 4.3.2.2 is heading + 90, so "- 87" leaves +3 degrees, and the
+    # true heading is that plus 12.33 whatever the model says.
+    heads = np.concatenate([np.full(400, 40.0), np.full(400, 220.0)])
+    walk, mf = synthetic_walk(heads, tilt_deg=0.0)
+    ch = mg.compass_heading(walk, figure_eight_log(mf, np.zeros(3), np.random.default_rng(14)), method="thesis")
+    assert ch.calibration == "3-D"
+    assert np.allclose(np.median(angdiff(ch.magnetic_deg, heads)), 3.0, atol=0.3)
+    assert np.allclose(angdiff(ch.true_deg, ch.magnetic_deg), mg.THESIS_DECLINATION_DEG)
+    assert ch.declination_deg == mg.THESIS_DECLINATION_DEG

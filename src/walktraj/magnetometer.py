@@ -174,6 +174,11 @@ class EllipsoidFit:
     coverage: Coverage
     n: int
 
+    @property
+    def residual(self) -> float:
+        """Same as :attr:`residual_rms` (relative RMS misfit)."""
+        return self.residual_rms
+
     def soft_iron_matrix(self, radius: float | None = None) -> np.ndarray:
         """Symmetric matrix mapping the centred ellipsoid to a sphere of ``radius`` (µT).
 

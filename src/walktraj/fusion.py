@@ -34,7 +34,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy import signal
 
-from .angles import angdiff, interp_angle, wrap180, wrap360
+from .angles import wrap180, wrap360
 from .geo import LocalPlane, destination_geodesic, destination_spherical
 from .track import Track
 
@@ -624,7 +624,7 @@ def gyro_bias(walk, gyro_calibration=None) -> tuple[np.ndarray, str]:
         sb = gyro_bias_from_stillness(walk)
         if sb.n_samples and np.all(np.isfinite(sb.bias_rad_s)):
             return np.asarray(sb.bias_rad_s), f"still periods inside the walk ({sb.n_samples} samples)"
-    except Exception:  # noqa: BLE001 - stillness search needs accel+gyro; fall back to zero, reported
+    except ValueError:  # the stillness search needs accel + gyro; fall back to zero, reported
         pass
     return np.zeros(3), "none found: zero (the EKF estimates the residual)"
 
@@ -734,7 +734,7 @@ def prepare(walk, gyro_calibration=None, compass_calibration=None) -> WalkSource
     lengths = st.step_lengths(walk, res, model="weinberg") if res.count else np.zeros(0)
     try:
         tres = st.detect_steps(walk, "thesis")
-    except Exception as e:  # noqa: BLE001 - reported, the thesis' speed then falls back
+    except ValueError as e:  # reported; the thesis' speed then falls back
         tres = None
         notes.append(f"thesis step detector failed: {e}")
     bias, bias_src = gyro_bias(walk, gyro_calibration)
@@ -744,11 +744,11 @@ def prepare(walk, gyro_calibration=None, compass_calibration=None) -> WalkSource
     if walk.mag is not None and len(walk.mag) >= 10:
         try:
             comp = magnetometer.compass_heading(walk, compass_calibration, "default")
-        except Exception as e:  # noqa: BLE001
+        except ValueError as e:  # a calibration refused (Chapter 3): reported, no compass
             notes.append(f"compass (default) failed: {e}")
         try:
             tcomp = magnetometer.compass_heading(walk, compass_calibration, "thesis")
-        except Exception as e:  # noqa: BLE001
+        except ValueError as e:  # a calibration refused (Chapter 3): reported, no compass
             notes.append(f"compass (thesis) failed: {e}")
     else:
         notes.append("no magnetometer: no compass updates")
@@ -760,7 +760,8 @@ def prepare(walk, gyro_calibration=None, compass_calibration=None) -> WalkSource
 def ekf_inputs(src: WalkSources, gps_keep=None, compass_rate_hz: float = 1.0) -> EKFInputs:
     """The EKF's event grid for a walk: steps, GPS fixes (withheld ones included as events), and the
     compass every ``1 / compass_rate_hz`` s (circular mean over that second, dropped if any sample in
-    it is flagged disturbed)."""
+    it is flagged disturbed). A fix without a reported accuracy gets 10 m (the median accuracy
+    :func:`good_gps` still accepts); ``gps_keep`` (bool per fix) marks the fixes not withheld."""
     ts = src.steps.times_s if src.steps is not None else np.zeros(0)
     t0, t1 = float(src.t_gyro[0]), float(src.t_gyro[-1])
     comp = src.compass

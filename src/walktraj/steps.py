@@ -20,13 +20,17 @@ Two detectors share one result type, :class:`StepResult`:
     2. *Walking or not.* Sliding windows of :data:`WINDOW_S` seconds (hop :data:`HOP_S`). A window is
        walking when the signal moves (standard deviation above :data:`MIN_STD_MPS2`) *and* repeats
        itself (normalised autocorrelation above :data:`MIN_AUTOCORR` at some lag of one or two steps
-       for cadences in :data:`CADENCE_RANGE_HZ`). These are the idle and walking tests of Rai et al.'s
+       for cadences in :data:`CADENCE_RANGE_HZ`, past the autocorrelation's first zero crossing so a
+       single smooth jolt does not count). These are the idle and walking tests of Rai et al.'s
        Zee (MobiCom 2012) with its published thresholds (0.01 g, 0.7), not values tuned on our
        logs. Standing still fails the first test, picking the phone up or turning it in the hand
-       fails the second, so neither counts steps.
-    3. *Cadence.* For each walking segment, the frequency of the largest spectral peak of the
-       vertical acceleration inside :data:`CADENCE_RANGE_HZ`, the range of human step frequency from
-       slow walking to running.
+       fails the second, so neither counts steps. A passing window marks its whole span; bouts
+       less than :data:`MERGE_GAP_S` apart are merged (a turn), shorter ones than
+       :data:`MIN_SEGMENT_S` dropped, and each segment is finally trimmed to half a step before its
+       first and after its last step (the walking time).
+    3. *Cadence.* For each walking segment, the largest peak of the periodogram of the vertical
+       acceleration inside :data:`CADENCE_RANGE_HZ` (human step frequency from slow walking to
+       running), refined to the power-weighted mean frequency within 25 % of it (:func:`spectral_cadence`).
     4. *Steps.* The segment is band-passed around its own cadence ``f_c`` (zero-phase Butterworth,
        ``BAND_LOW * f_c`` to ``BAND_HIGH * f_c``: wide enough for the cadence to drift by a third,
        narrow enough to drop the stride sway at ``f_c / 2`` and the heel-strike harmonic at

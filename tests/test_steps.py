@@ -270,3 +270,10 @@ def test_resample_walk_rate_and_rotation():
     assert np.allclose(np.median(v.accel.norm), np.median(walk.accel.norm), rtol=0.01)
     assert np.isclose(np.median(v.accel.y), -np.median(walk.accel.z), rtol=0.02)
     assert np.isclose(np.median(v.accel.z), np.median(walk.accel.y), rtol=0.02)
+
+
+def test_a_log_of_a_dozen_samples_has_no_steps_and_does_not_fail():
+    walk, _ = synthetic_walk(17.2, 2.0, bouts=((0.0, 0.7),), duration_s=0.7, seed=15)
+    assert len(walk.accel) == 12
+    r = steps.detect_steps(walk)
+    assert r.count == 0 and r.walking == []

@@ -173,7 +173,7 @@ def _lowpass(x: np.ndarray, fs: float, cutoff_hz: float, order: int = 4) -> np.n
     """Zero-phase Butterworth low-pass along axis 0 (cutoff clipped below Nyquist)."""
     wn = min(cutoff_hz / (fs / 2.0), 0.95)
     sos = signal.butter(order, wn, btype="low", output="sos")
-    return signal.sosfiltfilt(sos, x, axis=0, padtype="even")
+    return signal.sosfiltfilt(sos, x, axis=0, padtype="even", padlen=min(3 * (2 * len(sos) + 1), len(x) - 1))
 
 
 def _bandpass(x: np.ndarray, fs: float, lo_hz: float, hi_hz: float, order: int = 2) -> np.ndarray:
@@ -181,7 +181,7 @@ def _bandpass(x: np.ndarray, fs: float, lo_hz: float, hi_hz: float, order: int =
     hi = min(hi_hz / (fs / 2.0), 0.95)
     lo = min(lo_hz / (fs / 2.0), hi * 0.9)
     sos = signal.butter(order, [lo, hi], btype="band", output="sos")
-    return signal.sosfiltfilt(sos, x, padtype="even")
+    return signal.sosfiltfilt(sos, x, padtype="even", padlen=min(3 * (2 * len(sos) + 1), len(x) - 1))
 
 
 def _uniform(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:

@@ -25,7 +25,10 @@ def run(args) -> int:
     from . import UserError
 
     walk = load(args.log)
-    r = steps.detect_steps(walk, method=args.method)
+    try:
+        r = steps.detect_steps(walk, method=args.method)
+    except ValueError as e:  # e.g. too few accelerometer samples: says which file
+        raise UserError(str(e)) from None
     model, k = args.length, None
     if model == "auto":
         fit = steps.calibrate_weinberg(walk, r)

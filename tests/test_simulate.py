@@ -263,3 +263,16 @@ def test_write_suite_writes_loadable_logs_with_truth(tmp_path):
         assert np.isclose(w.accel.rate_hz, it["config"].rate_hz, rtol=2e-3)
         assert S.truth_of(it["log"]).step_count == it["truth"].step_count
         assert walktraj.load(it["compass_calibration"]).duration_s > 20.0
+
+
+def test_clheading_field_is_platform_calibrated_unless_asked_raw():
+    cfg = short(mag_noise_ut=0.0)
+    cal = S.simulate_walk(cfg)
+    tr = cal.truth
+    # CLHeading (and motionMagneticField) = true field + the platform's small residual offset.
+    assert np.allclose(np.linalg.norm(cal.head_xyz - tr.platform_residual_ut, axis=1), tr.field_total_ut)
+    assert np.allclose(cal.mag_cal - tr.platform_residual_ut, cal.mag_clean)
+    raw = S.simulate_walk(cfg.with_(clheading_calibrated=False))
+    und = np.linalg.solve(tr.soft_iron, (raw.head_xyz - tr.hard_iron_ut).T).T
+    assert np.allclose(np.linalg.norm(und, axis=1), tr.field_total_ut)
+    assert np.abs(np.linalg.norm(raw.head_xyz, axis=1) - tr.field_total_ut).max() > 5.0

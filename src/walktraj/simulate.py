@@ -98,6 +98,12 @@ class SimConfig:
         Size of the hard-iron offset (µT, norm) and of the soft-iron matrix's deviation from I.
     mag_noise_ut : float
         Magnetometer white noise (µT).
+    clheading_calibrated : bool
+        True (as real iOS logs show): CLHeading's x/y/z (``locationHeadingX/Y/Z``) and CoreMotion's
+        ``motionMagneticField`` are the platform-calibrated field (true field + a residual offset
+        of ~1.5 µT + noise); in the real v5 log the two agree to the last digit, and the 2015
+        thesis log's magnitude matches the WMM. False: write the raw distorted field there too.
+        The v5 ``magnetometerX/Y/Z`` columns are always raw (hard and soft iron).
     heading_noise_deg, heading_rate_hz : float
         Noise of the phone's own compass heading and its update rate.
     gps_sigma_m, gps_tau_s : float
@@ -141,6 +147,7 @@ class SimConfig:
     hard_iron_ut: float = 40.0
     soft_iron: float = 0.05
     mag_noise_ut: float = 0.4
+    clheading_calibrated: bool = True
     heading_noise_deg: float = 2.0
     heading_rate_hz: float = 25.0
     gps_sigma_m: float = 3.0
@@ -191,6 +198,8 @@ class Truth:
     hard_iron_ut : ndarray (3,)
     soft_iron : ndarray (3, 3)
         Distortion: raw = soft_iron @ field_device + hard_iron.
+    platform_residual_ut : ndarray (3,)
+        Offset left in the platform-calibrated field (CLHeading, motionMagneticField), µT.
     gyro_bias_rads : ndarray, shape (n, 3)
         Gyro bias at each gyro sample.
     accel_bias_ms2 : ndarray (3,)
@@ -218,6 +227,7 @@ class Truth:
     field_total_ut: float
     hard_iron_ut: np.ndarray
     soft_iron: np.ndarray
+    platform_residual_ut: np.ndarray
     gyro_bias_rads: np.ndarray
     accel_bias_ms2: np.ndarray
     start_utc: datetime
@@ -245,10 +255,12 @@ class SimWalk:
     t_gyro, gyro : ndarray (n,), (n, 3)
         Gyro times (s) and angular rate (rad/s).
     t_mag, mag_raw, mag_cal : ndarray (n,), (n, 3), (n, 3)
-        Magnetometer times (s), raw field with hard/soft iron (µT), and the undistorted field + noise.
+        Magnetometer times (s), raw field with hard/soft iron (µT), and the platform-calibrated
+        field (true field + residual offset + the same noise).
     t_head, head_xyz, head_true_deg, head_mag_deg, head_acc_deg : ndarray
-        The phone's heading updates: time, raw field at the update (µT), true and magnetic
-        heading (degrees), stated accuracy (degrees).
+        The phone's heading updates: time, CLHeading's field at the update (µT; calibrated or raw,
+        see ``SimConfig.clheading_calibrated``), true and magnetic heading (degrees), stated
+        accuracy (degrees).
     acc_clean, gyro_clean, mag_clean : ndarray (n, 3)
         The same without any sensor error (mag_clean: undistorted, noise-free field).
     R, omega_true : ndarray (n, 3, 3), (n, 3)
@@ -625,6 +637,7 @@ class _Phone:
     soft_iron: np.ndarray
     boot_age_s: float
     yaw_ref: float  # CoreMotion's arbitrary yaw reference (rad)
+    residual_ut: np.ndarray  # what the platform's own calibration leaves of the hard iron (µT)
 
 
 def _phone(cfg: SimConfig) -> _Phone:
@@ -637,9 +650,11 @@ def _phone(cfg: SimConfig) -> _Phone:
     si = np.eye(3) + 0.5 * (a + a.T)  # symmetric, near identity
     boot = float(rng.uniform(2000.0, 200000.0))
     yaw_ref = float(rng.uniform(-np.pi, np.pi))
+    res = rng.standard_normal(3)
+    res = res / np.linalg.norm(res) * 1.5
     if cfg.noise_free:
-        ab, gb, hi, si = np.zeros(3), np.zeros(3), np.zeros(3), np.eye(3)
-    return _Phone(ab, gb, hi, si, boot, yaw_ref)
+        ab, gb, hi, si, res = np.zeros(3), np.zeros(3), np.zeros(3), np.eye(3), np.zeros(3)
+    return _Phone(ab, gb, hi, si, boot, yaw_ref, res)
 
 
 def _wrap360(deg):
@@ -688,7 +703,7 @@ def _sample(cfg: SimConfig, motion, duration: float, kind: str, t0_utc: datetime
     gyro = gyro_clean + gbias + noise(cfg.gyro_noise_rads, (n, 3))
     mag_n = noise(cfg.mag_noise_ut, (n, 3))
     mag_raw = mag_clean @ phone.soft_iron.T + phone.hard_iron + mag_n
-    mag_cal = mag_clean + mag_n
+    mag_cal = mag_clean + phone.residual_ut + mag_n  # the platform's calibrated field
 
     # Phone's compass: heading of the top projected on the horizontal.
     def top_heading(Rx):
@@ -701,7 +716,11 @@ def _sample(cfg: SimConfig, motion, duration: float, kind: str, t0_utc: datetime
     hn = noise(cfg.heading_noise_deg, nh)
     head_true = _wrap360(hd_true + hn)
     head_mag = _wrap360(hd_true - decl + hn)
-    head_xyz = _to_device(Rh, B_enu) @ phone.soft_iron.T + phone.hard_iron + noise(cfg.mag_noise_ut, (nh, 3))
+    field_h = _to_device(Rh, B_enu)
+    if cfg.clheading_calibrated:
+        head_xyz = field_h + phone.residual_ut + noise(cfg.mag_noise_ut, (nh, 3))
+    else:
+        head_xyz = field_h @ phone.soft_iron.T + phone.hard_iron + noise(cfg.mag_noise_ut, (nh, 3))
     head_acc = np.full(nh, 10.0) if nf else 10.0 + np.abs(rng.normal(0, 3.0, nh))
 
     # GPS: ~1 Hz, the first fix cached just before logging started.
@@ -749,7 +768,8 @@ def _sample(cfg: SimConfig, motion, duration: float, kind: str, t0_utc: datetime
         phone_magnetic_heading_deg=_wrap360(ph_true - decl),
         pitch_deg=np.degrees(m["pitch"]), roll_deg=np.degrees(m["roll"]), walking=m["walking"],
         declination_deg=decl, field_ned_ut=B_ned, field_total_ut=float(np.linalg.norm(B_ned)),
-        hard_iron_ut=phone.hard_iron, soft_iron=phone.soft_iron, gyro_bias_rads=gbias * np.ones((n, 1)),
+        hard_iron_ut=phone.hard_iron, soft_iron=phone.soft_iron, platform_residual_ut=phone.residual_ut,
+        gyro_bias_rads=gbias * np.ones((n, 1)),
         accel_bias_ms2=phone.accel_bias, start_utc=t0_utc, gps_outages=outages)
 
     # Pedometer (CMPedometer): an update every ~2.5 s counting the true steps so far.
@@ -1053,7 +1073,7 @@ def write_calibration_logs(config: SimConfig, folder, style: str = "2015") -> di
 
 _TRUTH_ARRAYS = ("t", "step_times", "step_lengths_m", "east_m", "north_m", "lat", "lon", "walk_heading_deg",
                  "phone_heading_deg", "phone_magnetic_heading_deg", "pitch_deg", "roll_deg", "walking",
-                 "field_ned_ut", "hard_iron_ut", "soft_iron", "gyro_bias_rads", "accel_bias_ms2")
+                 "field_ned_ut", "hard_iron_ut", "soft_iron", "platform_residual_ut", "gyro_bias_rads", "accel_bias_ms2")
 
 
 def save_truth(truth: Truth, path, config: SimConfig | None = None) -> Path:

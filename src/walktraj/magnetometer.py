@@ -501,13 +501,25 @@ def declination(lat_deg: float, lon_deg: float, when: datetime | date, alt_m: fl
 
 
 def walk_model_field(walk) -> tuple[ModelField | None, str]:
-    """The WMM field at a walk's first valid GPS fix and start date, or None with the reason."""
-    if walk.meta.start_utc is None:
-        return None, "the log has no absolute date (start_utc unknown)"
+    """The WMM field at a walk's first valid GPS fix and start date, or None with the reason.
+
+    Without a date but with a fix, the reason gives the range the model spans at that place over
+    the years pygeomag covers, so a reader knows how much a declination of 0 may be off.
+    """
     gps = walk.gps
+    ok = (np.isfinite(gps.lat) & np.isfinite(gps.lon)) if gps is not None and len(gps) else np.zeros(0, bool)
+    if walk.meta.start_utc is None:
+        if ok.any():
+            i = int(np.flatnonzero(ok)[0])
+            decs = [model_field(gps.lat[i], gps.lon[i], datetime(int(y0) + k, 7, 1)).declination_deg
+                    for y0, _ in WMM_FILES for k in (0, 4)]
+            return None, (f"the log has no absolute date (start_utc unknown); at its first fix "
+                          f"({gps.lat[i]:.4f}, {gps.lon[i]:.4f}) the WMM declination spans "
+                          f"{min(decs):+.1f} to {max(decs):+.1f} deg over {WMM_FILES[0][0]:.0f}-"
+                          f"{WMM_FILES[-1][0] + 4:.0f}")
+        return None, "the log has no absolute date (start_utc unknown)"
     if gps is None or len(gps) == 0:
         return None, "the log has no GPS fix"
-    ok = np.isfinite(gps.lat) & np.isfinite(gps.lon)
     if not ok.any():
         return None, "the log has no valid GPS fix"
     i = int(np.flatnonzero(ok)[0])
@@ -1021,7 +1033,7 @@ def compass_heading(walk, calibration_walk=None, method: str = "default") -> Com
         if model is not None:
             dec, dec_src = model.declination_deg, model_note
         else:
-            dec, dec_src = 0.0, f"declination 0: {model_note}, so the World Magnetic Model cannot be asked"
+            dec, dec_src = 0.0, f"declination 0, no World Magnetic Model value: {model_note}"
 
     if model is not None:
         ref_total, ref_dip = (model.total_uT if cal.kind == "3-D" and method == "default" else None), model.inclination_deg

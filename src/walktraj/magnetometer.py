@@ -8,11 +8,12 @@ declination of 12.33 degrees and subtracted an "iPhone special offset" of 87 deg
 This module does that (``method="thesis"``) and, beside it, a method with no hand-tuned constant:
 
 * Axis convention instead of an offset. Every reader gives the field in the device frame x right,
-  y top, z out of the screen (iOS and Android alike), so the heading of the top of the phone is
-  the angle of the device y axis from magnetic north in the horizontal plane. With ``u`` the up
-  direction in device coordinates (the low-passed specific force, which points up), east is
-  ``m x u`` and north is ``u x east``; the heading is ``atan2(east_y, north_y)``. For a level phone
-  this is ``atan2(-mx, my)``.
+  y top, z out of the screen (iOS and Android alike). With ``u`` the up direction in device
+  coordinates, east is ``m x u`` and north is ``u x east``; the heading is that of ``u x x``, the
+  horizontal direction at right angles to the phone's x axis (the top of a flat phone, the back of
+  an upright one). For a level phone this is ``atan2(-mx, my)`` (:func:`heading_from_field`).
+* Tilt from the accelerometer below 0.5 Hz and the gyroscope above it, both zero phase, each
+  interpolated from its own timestamps (:func:`tilt_up`).
 * Declination from the World Magnetic Model (:mod:`pygeomag`) at the walk's first GPS fix and date,
   with the model that was current on that date (WMM2015 for 2015, WMM2025 for 2025 ...).
 * A calibration chosen per walk, with the reason: a 3-D ellipsoid when the data cover enough

@@ -633,8 +633,9 @@ def heading_from_field(m: np.ndarray, up: np.ndarray | None = None) -> np.ndarra
     camera looks); held top down it is +z. iOS's ``CLHeading`` follows it flat (the thesis walk)
     and top down (the SensorLog v5 walk, where +z matches it better than +y or -z); no log here
     holds a phone upright. It never becomes undefined while the x axis stays off the vertical.
-    East is ``m x up`` and north ``up x east``; the heading is ``atan2(f . east, f . north)``. No angle convention or offset is needed. Without ``up`` the
-    phone is taken as level face up, which gives the textbook ``atan2(-mx, my)``.
+    East is ``m x up`` and north ``up x east``; the heading is ``atan2(f . east, f . north)``.
+    No angle convention or offset is needed. Without ``up`` the phone is taken as level face up,
+    which gives the textbook ``atan2(-mx, my)``.
 
     Parameters
     ----------

@@ -12,7 +12,7 @@ import sys
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from walktraj import datasets, steps
+from walktraj import datasets, simulate, steps
 
 TRUTH_TOLERANCE_PCT = 2.0
 #: Rates (Hz) the ground-truth walks are resampled to: the range phones and apps log at.
@@ -66,6 +66,17 @@ def main() -> int:
             ok &= passed
             print(f"{wid:<24}{name:<28}{ref.count:>6}{nt:>8}{te:>8.2f}{nd:>7}{oe:>8.2f}  "
                   f"|err| <= {TRUTH_TOLERANCE_PCT:g} %: {'PASS' if passed else 'FAIL'}")
+    print("\nsimulated walks (walktraj.simulate: phone level in the hand, the thesis' grip; turns and pauses;"
+          " exact step times):")
+    print(f"{'config':<24}{'rate Hz':>8}{'true':>7}{'thesis':>8}{'err %':>8}{'ours':>7}{'err %':>8}  per step (ours)")
+    for k, cfg in enumerate(simulate.suite(6)):
+        sim = simulate.simulate_walk(cfg)
+        walk, truth = sim.walk(), simulate.truth_of(sim)
+        n = truth.step_count
+        rt, rd = steps.detect_steps(walk, "thesis"), steps.detect_steps(walk)
+        hits, miss, extra, _ = steps.match_steps(rd.times_s, truth.step_times)
+        print(f"{'suite(6)[' + str(k) + ']':<24}{walk.accel.rate_hz:>8.1f}{n:>7}{rt.count:>8}{100 * (rt.count - n) / n:>8.2f}"
+              f"{rd.count:>7}{100 * (rd.count - n) / n:>8.2f}  {hits} matched, {miss} missed, {extra} extra")
     print("all targets met" if ok else "SOME TARGETS MISSED")
     return 0 if ok else 1
 

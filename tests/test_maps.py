@@ -33,11 +33,29 @@ def test_gps_map_has_scale_layers_and_markers():
     assert "fitBounds" in s
 
 
-def test_every_fix_gets_an_accuracy_circle():
+def _fixes(s):
+    import json
+    import re
+
+    return json.loads(re.search(r"var fixes = (\[.*?\]\]);", s, re.S).group(1))
+
+
+def test_every_fix_gets_a_dot_and_an_accuracy_circle():
     g = _gps(n=123)
     s = _html(maps.gps_map(g, "w"))
-    assert s.count('"acc_m": 5.0') == 2 * 123  # once in the dots layer, once in the circles layer
-    assert "new L.circle(latlng" in s
+    f = np.array(_fixes(s), dtype=float)
+    assert f.shape == (123, 4)
+    assert np.allclose(f[:, 0], g.lat, atol=1e-6) and np.allclose(f[:, 1], g.lon, atol=1e-6)
+    assert np.allclose(f[:, 2], 5.0) and np.allclose(f[:, 3], g.t)
+    assert "L.circle([f[0], f[1]], {radius: f[2]" in s and "L.circleMarker(" in s
+
+
+def test_fixes_without_accuracy_get_no_circle():
+    g = _gps(n=10)
+    g.h_acc_m[:] = np.nan
+    s = _html(maps.gps_map(g, "w"))
+    assert all(row[2] is None for row in _fixes(s))
+    assert "L.circle([" not in s
 
 
 def test_hostile_title_and_labels_are_escaped():
@@ -91,3 +109,47 @@ def test_simplified_track_stays_within_tolerance():
 def test_no_points_no_map():
     with pytest.raises(ValueError, match="no map"):
         maps.walk_map("empty", gps=None, tracks={"x": (np.array([np.nan]), np.array([np.nan]))})
+
+
+_HARNESS = r"""
+globalThis.__pwned = 0;
+const seen = [];
+const handler = {
+  get(t, p) { if (p === Symbol.toPrimitive) return () => ""; if (p === "then") return undefined; return P; },
+  apply(t, self, args) { for (const a of args) if (typeof a === "string") seen.push(a); return P; },
+  construct(t, args) { for (const a of args) if (typeof a === "string") seen.push(a); return P; },
+};
+const P = new Proxy(function () {}, handler);
+globalThis.L = P; globalThis.document = P; globalThis.window = globalThis;
+const scripts = JSON.parse(require("fs").readFileSync(process.argv[2], "utf8"));
+for (const s of scripts) { (0, eval)(s); }
+console.log(JSON.stringify({pwned: globalThis.__pwned, seen}));
+"""
+
+PAYLOADS = ("${globalThis.__pwned = 1}", "`+(globalThis.__pwned = 2)+`", "</script><script>globalThis.__pwned = 3</script>",
+            "\"; globalThis.__pwned = 4; \"", "'; globalThis.__pwned = 5; '", "\\`${globalThis.__pwned = 6}",
+            "<img src=x onerror=\"globalThis.__pwned = 7\">")
+
+
+def test_hostile_title_does_not_execute_when_the_map_script_runs(tmp_path):
+    """Run every inline script of the page in node (Leaflet stubbed by a Proxy that accepts any call):
+    the payloads in the title and track label must stay text."""
+    import json
+    import re
+    import subprocess
+
+    title = " ".join(PAYLOADS)
+    g = _gps(n=20)
+    s = _html(maps.walk_map(title, gps=g, tracks={title: (g.lat, g.lon)}, note=title))
+    scripts = [b for a, b in re.findall(r"<script( [^>]*)?>(.*?)</script>", s, re.S) if "src=" not in (a or "")]
+    assert len(scripts) >= 1
+    (tmp_path / "s.json").write_text(json.dumps(scripts))
+    (tmp_path / "h.js").write_text(_HARNESS)
+    out = subprocess.run(["node", str(tmp_path / "h.js"), str(tmp_path / "s.json")], capture_output=True, text=True,
+                         timeout=60, check=True)
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    assert res["pwned"] == 0
+    shown = [x for x in res["seen"] if "start:" in x]  # the start marker's tooltip reached the page as text
+    assert shown and "&lt;/script&gt;&lt;script&gt;" in shown[0]
+    # and in the static HTML (legend) no payload became markup
+    assert "<img src=x" not in s and s.count("<script") == s.count("</script>")

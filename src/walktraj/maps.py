@@ -13,10 +13,13 @@ backtick would still run); :func:`safe_text` escapes those too.
 from __future__ import annotations
 
 import html
+import json
 from typing import Mapping
 
 import folium
 import numpy as np
+from branca.element import MacroElement
+from folium.template import Template
 
 from .geo import LocalPlane, simplify_rdp
 
@@ -165,12 +168,48 @@ def walk_map(title: str, gps=None, tracks: Mapping[str, tuple] | None = None, *,
     return m
 
 
-def _add_gps(m: folium.Map, gps, simplify_m: float, accuracy_circles: bool) -> None:
-    """GPS layer: a simplified line through the fixes, a dot per fix, an accuracy circle per fix.
+class _Fixes(MacroElement):
+    """Every GPS fix as a dot with a tooltip and (optionally) its accuracy circle, from one compact
+    array ``[[lat, lon, acc_m or null, t_s], ...]`` looped over in JavaScript.
 
-    Dots and circles go in one GeoJSON layer each (one feature per fix, a few dozen bytes), not one
-    folium object per fix, so that an hour of 1 Hz fixes stays well under a megabyte.
+    One folium object per fix would cost about 0.5 kB each and a GeoJSON feature about 0.15 kB; this
+    costs about 35 bytes, so an hour of 1 Hz fixes stays near 0.1 MB. The array holds numbers only
+    (``json.dumps`` of floats), so nothing user-provided reaches the script.
     """
+
+    _template = Template("""
+{% macro script(this, kwargs) %}
+(function () {
+  var fixes = {{ this.data }};
+  var layer = {{ this._parent.get_name() }};
+  for (var i = 0; i < fixes.length; i++) {
+    var f = fixes[i];
+    {%- if this.circles %}
+    if (f[2] !== null) {
+      L.circle([f[0], f[1]], {radius: f[2], color: {{ this.color }}, weight: 0.5, opacity: 0.3,
+                              fillOpacity: 0.04, interactive: false}).addTo(layer);
+    }
+    {%- endif %}
+    L.circleMarker([f[0], f[1]], {radius: 2, color: {{ this.color }}, weight: 1, fillOpacity: 0.9})
+      .bindTooltip("t " + f[3] + " s" + (f[2] === null ? "" : ", accuracy " + f[2] + " m"))
+      .addTo(layer);
+  }
+})();
+{% endmacro %}
+""")
+
+    def __init__(self, lat, lon, acc, t, circles: bool, color: str):
+        super().__init__()
+        self._name = "WalktrajFixes"
+        rows = [[round(float(a), 6), round(float(b), 6), (round(float(c), 1) if np.isfinite(c) else None),
+                 round(float(d), 1)] for a, b, c, d in zip(lat, lon, acc, t)]
+        self.data = json.dumps(rows, separators=(",", ":"))
+        self.circles = bool(circles)
+        self.color = json.dumps(color)
+
+
+def _add_gps(m: folium.Map, gps, simplify_m: float, accuracy_circles: bool) -> None:
+    """GPS layer: a simplified line through the fixes, a dot per fix, an accuracy circle per fix."""
     lat = np.asarray(gps.lat, dtype=float)
     lon = np.asarray(gps.lon, dtype=float)
     t = np.asarray(gps.t, dtype=float)
@@ -182,22 +221,7 @@ def _add_gps(m: folium.Map, gps, simplify_m: float, accuracy_circles: bool) -> N
     if len(slat) >= 2:
         folium.PolyLine(np.round(np.c_[slat, slon], 7).tolist(), color=COLOURS["GPS"], weight=2,
                         opacity=0.6, dash_array="4 4").add_to(fg)
-    feats = [{"type": "Feature", "geometry": {"type": "Point", "coordinates": [round(float(b), 7), round(float(a), 7)]},
-              "properties": {"t_s": round(float(ti), 1),
-                             "acc_m": (round(float(ac), 1) if np.isfinite(ac) else None)}}
-             for a, b, ti, ac in zip(lat, lon, t, acc)]
-    dots = {"type": "FeatureCollection", "features": feats}
-    if accuracy_circles and np.isfinite(acc).any():
-        circ = {"type": "FeatureCollection", "features": [f for f in feats if f["properties"]["acc_m"] is not None]}
-        # Radii rounded to whole metres so folium's per-style table stays short.
-        folium.GeoJson(circ, name="GPS accuracy", marker=folium.Circle(radius=5, fill=True),
-                       style_function=lambda f: {"radius": max(1, int(round(f["properties"]["acc_m"]))),
-                                                 "color": COLOURS["GPS"], "weight": 0.5,
-                                                 "fillOpacity": 0.04, "opacity": 0.3}).add_to(fg)
-    folium.GeoJson(dots, name="GPS dots", marker=folium.CircleMarker(radius=2, fill=True),
-                   style_function=lambda f: {"color": COLOURS["GPS"], "fillOpacity": 0.9, "weight": 1},
-                   tooltip=folium.GeoJsonTooltip(fields=["t_s", "acc_m"], aliases=["t (s)", "accuracy (m)"])
-                   ).add_to(fg)
+    _Fixes(lat, lon, acc, t, accuracy_circles and bool(np.isfinite(acc).any()), COLOURS["GPS"]).add_to(fg)
     fg.add_to(m)
 
 

@@ -51,6 +51,12 @@ def test_thesis_walk_heading_collapsed_to_its_updates(thesis):
     assert np.all(np.diff(thesis.heading.t) > 0)
 
 
+def test_thesis_walk_field_is_clheadings_platform_calibrated_one(thesis):
+    # The 2015 logs' only field is CLHeading's x/y/z, which iOS calibrates (see chapter 3).
+    assert thesis.mag.calibrated is True and "CLHeading" in thesis.mag.source
+    assert len(thesis.mag) == len(thesis.heading)
+
+
 def test_thesis_walk_accel_is_specific_force_face_up_positive(thesis):
     # walking with the phone held flat in front: gravity mostly on +z after the iOS flip
     assert np.median(thesis.accel.z) > 8.0

@@ -753,11 +753,11 @@ def platform_calibrated(mag) -> str:
     calibrated ``motionMagneticField`` to the last digit, and is about 90 µT away from the raw
     ``magnetometer`` columns (chapter 3 measures this).
     """
-    if mag.calibrated:
-        return "the platform already calibrated this magnetometer stream"
     if "clheading" in (mag.source or "").lower():
         return ("iOS already calibrated CLHeading's field (it equals CoreMotion's calibrated field in "
                 "SensorLog v5 logs)")
+    if mag.calibrated:
+        return "the platform already calibrated this magnetometer stream"
     return ""
 
 

@@ -120,9 +120,12 @@ def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
                                           hcol("locationHeadingAccuracy"))
         if "mag" not in walk_kw and has("locationHeadingX"):
             # The 2015 logs have no raw magnetometer columns: CLHeading's x/y/z (µT) is the field.
+            # iOS has already calibrated it: in v5 logs, which hold both, it equals CoreMotion's
+            # calibrated motionMagneticField and is far from the raw magnetometer (chapter 3).
             m = np.column_stack([col(f"locationHeading{a}") for a in "XYZ"])
-            walk_kw["mag"] = Magnetometer(th, m[k], calibrated=False,
-                                          source="locationHeadingX/Y/Z (CLHeading raw field, one per heading update)")
+            walk_kw["mag"] = Magnetometer(th, m[k], calibrated=True,
+                                          source="locationHeadingX/Y/Z (CLHeading field, calibrated by iOS; "
+                                                 "one per heading update)")
 
     if has("locationTimestamp_since1970") and has("locationLatitude"):
         t = col("locationTimestamp_since1970")

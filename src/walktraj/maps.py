@@ -28,7 +28,7 @@ SIMPLIFY_M = 0.5
 
 #: Colours of the usual layers; other labels take the next colour of ``_CYCLE``.
 COLOURS = {
-    "GPS": "#1f77b4",
+    "GPS": "#555555",
     "gyro dead reckoning": "#1f3fbf",
     "dead reckoning": "#1f3fbf",
     "PDR": "#1f3fbf",
@@ -80,7 +80,7 @@ def _legend(title: str, entries: list[tuple[str, str]], note: str = "") -> foliu
         f'margin-right:6px;vertical-align:middle"></span>{safe_text(lab)}</div>' for lab, c in entries)
     extra = f'<div style="color:#555;margin-top:3px">{safe_text(note)}</div>' if note else ""
     return folium.Element(
-        '<div class="walktraj-legend" style="position:fixed;bottom:30px;left:10px;z-index:9999;'
+        '<div class="walktraj-legend" style="position:fixed;bottom:30px;right:10px;z-index:9999;'
         'background:white;padding:6px 8px;border:1px solid #999;border-radius:4px;font:12px sans-serif;'
         f'max-width:300px"><b>{safe_text(title)}</b>{rows}{extra}</div>')
 

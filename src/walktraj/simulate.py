@@ -84,7 +84,8 @@ class SimConfig:
     speed_swing : float
         Forward speed within a step swings by this fraction of its mean (0 <= . < 1).
     bounce_ms2, sway_ms2 : float
-        Vertical acceleration amplitude at step frequency, lateral at stride frequency (m/s^2).
+        Vertical acceleration amplitude at step frequency for a step of mean length (it scales
+        with (length / mean)^4, Weinberg's relation), lateral at stride frequency (m/s^2).
     pitch_deg, roll_deg, hand_yaw_deg : float
         Mean hand-held attitude: top tilted up by pitch, rolled by roll, top pointing hand_yaw off
         the direction of travel.
@@ -555,7 +556,10 @@ class _WalkMotion:
         fwd = np.column_stack([np.sin(psi), np.cos(psi)])
         left = np.column_stack([-np.cos(psi), np.sin(psi)])
         sway = cfg.sway_ms2 * np.sin(np.pi * Phi) * wk
-        bounce = cfg.bounce_ms2 * (np.sin(2 * np.pi * Phi) + 0.3 * np.sin(4 * np.pi * Phi)) * wk
+        # Longer steps bounce harder: amplitude ~ (L / L_mean)^4, Weinberg's relation
+        # L = K (a_max - a_min)^(1/4) turned around (clipped so short first steps still register).
+        amp = cfg.bounce_ms2 * np.clip((L / cfg.step_length_m) ** 4, 0.35, 3.0)
+        bounce = amp * (np.sin(2 * np.pi * Phi) + 0.3 * np.sin(4 * np.pi * Phi)) * wk
         a_h = dv[:, None] * fwd - (v * dpsi)[:, None] * left + sway[:, None] * left
         acc = np.column_stack([a_h, bounce])
         # Attitude: hand pose + slow drift + wobble at stride (pi*Phi) and step (2*pi*Phi) frequency.
@@ -1136,7 +1140,8 @@ PLACES = (
 )
 
 
-def suite(n: int = 12, duration_s: float | None = None, seed: int = 2015) -> list[SimConfig]:
+def suite(n: int = 12, duration_s: float | None = None, seed: int = 2015,
+          outage_s: float | None = None) -> list[SimConfig]:
     """A reproducible set of walks: different places (both hemispheres, different declinations),
     rates (17.2, 50, 100 Hz), people (cadence, step length), hands and GPS quality.
 
@@ -1146,8 +1151,11 @@ def suite(n: int = 12, duration_s: float | None = None, seed: int = 2015) -> lis
         Number of walks.
     duration_s : float, optional
         Approximate walking time of each (the default route is ~4.5 min); shorter walks use a
-        shortened route and keep one 60 s GPS outage when there is room for it.
+        shortened route.
     seed : int
+    outage_s : float, optional
+        Length of each walk's one GPS outage; default ``min(60, half the walk)``. It starts a
+        quarter into the walk (at most 40 s in) and is capped at 70 % of the walk.
     """
     rng = np.random.default_rng(seed)
     rates = (17.2, 50.0, 100.0)
@@ -1159,7 +1167,8 @@ def suite(n: int = 12, duration_s: float | None = None, seed: int = 2015) -> lis
         route = _route(rng, cad * step, duration_s)
         walk_s = sum(v / (cad * step) for k, v in route if k == "walk") + sum(v for k, v in route if k == "pause")
         out_start = float(min(40.0, 0.25 * walk_s))
-        out_len = float(min(60.0, 0.5 * walk_s))
+        out_len = float(min(60.0, 0.5 * walk_s) if outage_s is None else min(outage_s, 0.7 * walk_s))
+        out_start = float(min(out_start, 0.95 * walk_s - out_len))
         out.append(SimConfig(
             name=f"sim{i:02d}-{name}-{rates[i % 3]:g}hz", lat=lat, lon=lon, alt_m=alt,
             start_utc=when + timedelta(days=int(i // len(PLACES)) * 3), utc_offset_h=tz,

@@ -1,0 +1,171 @@
+"""How well does it work: the thesis' method and ours against ground truth.
+
+On synthetic walks (:mod:`walktraj.simulate`, exact truth) every error is measured: step count,
+distance, compass heading, track (RMSE and maximum), and the error at the end of the walk's GPS
+outage, with raw GPS (and, for the heading, the phone's own compass) as the baseline. On real logs
+only what their ground truth allows: step count (foot pads or a stated count) and distance (stated).
+
+Methods compared:
+
+* **thesis**: the thesis' step detector, its compass heading, its fusion (final run);
+* **ours**: the default step detector, our calibrated, tilt-compensated compass, the EKF;
+* **raw GPS**: the fixes themselves (for the outage: the last fix before it, held).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from .angles import angdiff, interp_angle
+
+
+def _path_length(e, n) -> float:
+    return float(np.sum(np.hypot(np.diff(e), np.diff(n))))
+
+
+@dataclass
+class SyntheticResult:
+    """The errors of one synthetic walk.
+
+    Attributes
+    ----------
+    walk : str
+        The config's name.
+    rows : list of dict
+        One per (method, metric): ``walk, rate_hz, method, metric, value, unit``.
+    heading_errors : dict of str to ndarray
+        Signed heading errors (degrees) per method, for distributions.
+    """
+
+    walk: str
+    rows: list
+    heading_errors: dict
+
+
+def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=None, name: str = "") -> SyntheticResult:
+    """Run both methods on one synthetic log and measure them against its truth.
+
+    Parameters
+    ----------
+    log, gyro_calibration, compass_calibration : path-like
+        The files :func:`walktraj.simulate.write_suite` wrote (loaded here like any log).
+    truth : walktraj.simulate.Truth
+    name : str
+
+    Returns
+    -------
+    SyntheticResult
+    """
+    from . import fusion, load, magnetometer, steps
+
+    w = load(log)
+    gc = load(gyro_calibration) if gyro_calibration is not None else None
+    cc = load(compass_calibration) if compass_calibration is not None else None
+    rate = float(w.accel.rate_hz)
+    rows = []
+
+    def add(method, metric, value, unit):
+        rows.append({"walk": name, "rate_hz": rate, "method": method, "metric": metric,
+                     "value": float(value), "unit": unit})
+
+    # Steps.
+    n_true = truth.step_count
+    for method, m in (("thesis", "thesis"), ("ours", "default")):
+        add(method, "step count error", 100.0 * (steps.detect_steps(w, m).count - n_true) / n_true, "%")
+
+    # Tracks, on the fusion's own local plane; the truth goes onto the same plane.
+    src = fusion.prepare(w, gc, cc)
+    plane = src.plane
+    te, tn = plane.to_enu(truth.lat, truth.lon)
+    cum = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(te), np.diff(tn)))])
+    tracks = {"thesis": fusion.run_track(w, "thesis", sources=src).track,
+              "ours": fusion.run_track(w, "ekf", sources=src).track}
+    ge, gn = plane.to_enu(w.gps.lat, w.gps.lon)
+    for method, tr in tracks.items():
+        err = np.hypot(tr.east_m - np.interp(tr.t, truth.t, te), tr.north_m - np.interp(tr.t, truth.t, tn))
+        add(method, "track RMSE", np.sqrt(np.mean(err**2)), "m")
+        add(method, "track max error", err.max(), "m")
+        add(method, "track length error", 100.0 * (tr.distance_m - truth.distance_m) / truth.distance_m, "%")
+    gerr = np.hypot(ge - np.interp(w.gps.t, truth.t, te), gn - np.interp(w.gps.t, truth.t, tn))
+    add("raw GPS", "track RMSE", np.sqrt(np.mean(gerr**2)), "m")
+    add("raw GPS", "track max error", gerr.max(), "m")
+    add("raw GPS", "track length error", 100.0 * (_path_length(ge, gn) - truth.distance_m) / truth.distance_m, "%")
+    # Distance from the steps (chapter 4): the thesis' count x 0.7 m; ours Weinberg lengths with K
+    # fitted on the walk's GPS; raw GPS: the smoothed good fixes' path length.
+    row = steps.summary_row(w, None, name)
+    for method, key in (("thesis", "thesis_0.7m"), ("ours", "weinberg_gps"), ("raw GPS", "gps_m")):
+        if np.isfinite(row[key]):
+            add(method, "distance error", 100.0 * (row[key] - truth.distance_m) / truth.distance_m, "%")
+
+    # The end of each GPS outage of the walk: the error at the first fix after it.
+    for a, b in truth.gps_outages:
+        after = w.gps.t[w.gps.t >= b]
+        before = np.flatnonzero(w.gps.t < a)
+        if not len(after) or not len(before):
+            continue
+        t_end = float(after[0])
+        walked = float(np.interp(t_end, truth.t, cum) - np.interp(a, truth.t, cum))
+        xe, xn = np.interp(t_end, truth.t, te), np.interp(t_end, truth.t, tn)
+        for method, tr in tracks.items():
+            # the track's last position before the first fix after the outage is used
+            e, n = tr.at(t_end - 1e-3)
+            add(method, "outage end error", 100.0 * np.hypot(e - xe, n - xn) / walked, "% of distance in outage")
+        k = before[-1]
+        add("raw GPS", "outage end error", 100.0 * np.hypot(ge[k] - xe, gn[k] - xn) / walked,
+            "% of distance in outage")
+        add("truth", "outage length", t_end - a, "s")
+
+    # Compass heading against the true heading of the phone's top.
+    truth_h = lambda t: interp_angle(t, truth.t, truth.phone_heading_deg)  # noqa: E731
+    herr = {}
+    for method, m in (("thesis", "thesis"), ("ours", "default")):
+        ch = magnetometer.compass_heading(w, cc, method=m)
+        ok = np.isfinite(ch.true_deg)
+        herr[method] = angdiff(ch.true_deg[ok], truth_h(ch.t[ok]))
+    if w.heading is not None:
+        ok = np.isfinite(w.heading.true_deg)
+        herr["phone"] = angdiff(w.heading.true_deg[ok], truth_h(w.heading.t[ok]))
+    for method, d in herr.items():
+        add(method, "heading median |error|", np.median(np.abs(d)), "deg")
+        add(method, "heading 95th percentile |error|", np.percentile(np.abs(d), 95), "deg")
+    return SyntheticResult(name, rows, herr)
+
+
+def evaluate_real(walk, truth: dict, walk_id: str) -> list[dict]:
+    """Step count and (where stated) distance errors of both methods on a real log.
+
+    Only references that are ground truth count (foot pads, a stated count); a phone's pedometer
+    is not, and is left out.
+
+    Returns
+    -------
+    list of dict
+        Rows as in :class:`SyntheticResult` (empty when the log has no ground truth).
+    """
+    from . import steps
+
+    ref = steps.reference_count(walk, truth)
+    rows = []
+    if ref is None or not ref.is_truth:
+        return rows
+    row = steps.summary_row(walk, truth, walk_id)
+    rate = float(walk.accel.rate_hz)
+    for method, key in (("thesis", "thesis_error_pct"), ("ours", "our_error_pct")):
+        rows.append({"walk": walk_id, "rate_hz": rate, "method": method, "metric": "step count error",
+                     "value": float(row[key]), "unit": "%", "reference": ref.kind})
+    if truth.get("distance_m"):
+        d = float(truth["distance_m"])
+        ours = row["weinberg_gps"] if np.isfinite(row["weinberg_gps"]) else row["weinberg"]
+        for method, v in (("thesis", row["thesis_0.7m"]), ("ours", ours)):
+            rows.append({"walk": walk_id, "rate_hz": rate, "method": method, "metric": "distance error",
+                         "value": 100.0 * (float(v) - d) / d, "unit": "%", "reference": "stated distance"})
+    return rows
+
+
+def summary_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Median, 95th percentile and maximum of |value| per metric and method (rows: metric, method)."""
+    g = df.assign(abs_value=df.value.abs()).groupby(["metric", "method"]).abs_value
+    return pd.DataFrame({"median |error|": g.median(), "95th percentile": g.quantile(0.95),
+                         "max": g.max(), "walks": g.count()})

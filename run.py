@@ -120,15 +120,18 @@ def build_book() -> None:
 
 
 def browser_setup() -> None:
-    """Set-up for the browser tests of the built book (tests/ use Playwright).
+    """Set-up for the browser test of the built book (tests/test_browser.py, Playwright).
 
     Playwright drives a browser that is already installed (CI: the Debian ``chromium`` package,
-    installed by .ci/run); no browser is downloaded here. Anything further the browser tests
-    need before pytest starts goes in this function.
+    installed by .ci/run); no browser is downloaded here. The test builds the book itself (with one
+    extra walk added), or uses ``WALKTRAJ_BOOK_HTML`` when set, and fetches the maps' JavaScript
+    with ``npm pack``. Anything further the browser test needs before pytest starts goes here.
     """
     found = shutil.which("chromium") or shutil.which("chromium-browser")
     step("browser for the browser tests")
     print(f"    {found}" if found else "    no chromium on PATH (Debian/Ubuntu: apt-get install chromium)")
+    npm = shutil.which("npm")
+    print(f"    npm: {npm}" if npm else "    no npm on PATH (Debian/Ubuntu: apt-get install npm)")
 
 
 def run_tests() -> None:

@@ -317,7 +317,8 @@ def _segments(mask: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
     return [(float(t[a]), float(t[b])) for a, b in zip(starts, ends)]
 
 
-def walking_segments(t: np.ndarray, a_v: np.ndarray, fs: float) -> list[tuple[float, float]]:
+def walking_segments(t: np.ndarray, a_v: np.ndarray, fs: float,
+                     merge_gap_s: float = MERGE_GAP_S) -> list[tuple[float, float]]:
     """Walking segments (s): every window passing both tests covers its whole span; segments
     closer than :data:`MERGE_GAP_S` are merged and ones shorter than :data:`MIN_SEGMENT_S` dropped.
 
@@ -329,6 +330,8 @@ def walking_segments(t: np.ndarray, a_v: np.ndarray, fs: float) -> list[tuple[fl
         Vertical acceleration (m/s^2).
     fs : float
         Rate (Hz) of ``t``.
+    merge_gap_s : float
+        Segments closer than this (s) are merged (0: none, to see where the window test fails).
     """
     centre, std, ac = walking_windows(a_v, fs)
     ok = (std > MIN_STD_MPS2) & (ac > MIN_AUTOCORR)
@@ -343,7 +346,7 @@ def walking_segments(t: np.ndarray, a_v: np.ndarray, fs: float) -> list[tuple[fl
     segs = _segments(mask, t)
     merged: list[tuple[float, float]] = []
     for s in segs:  # a few segments per walk, not samples
-        if merged and s[0] - merged[-1][1] < MERGE_GAP_S:
+        if merged and s[0] - merged[-1][1] < merge_gap_s:
             merged[-1] = (merged[-1][0], s[1])
         else:
             merged.append(s)
@@ -845,10 +848,14 @@ def gps_track(walk: Walk, **gps_kw):
     return Track(gd.t_s, gd.east_m, gd.north_m, label="GPS (smoothed)")
 
 
+#: :func:`resample_walk` low-passes at this fraction of the new rate (below its Nyquist 0.5).
+ANTI_ALIAS_FRACTION = 0.4
+
+
 def resample_walk(walk: Walk, rate_hz: float, rotation: np.ndarray | None = None) -> Walk:
     """The walk's accelerometer as a phone at ``rate_hz`` would have logged it, for robustness checks.
 
-    The specific force is low-passed (zero phase) at 0.4 x ``rate_hz`` (an anti-alias filter, as a
+    The specific force is low-passed (zero phase) at :data:`ANTI_ALIAS_FRACTION` x ``rate_hz`` (an anti-alias filter, as a
     phone's sensor applies before sampling) and interpolated at the new uniform times; optionally
     rotated into another device frame (the phone held differently). Only the accelerometer and the
     reference steps are kept.
@@ -871,7 +878,7 @@ def resample_walk(walk: Walk, rate_hz: float, rotation: np.ndarray | None = None
     ok = np.all(np.isfinite(xyz), axis=1)
     tu, xu, fs = _uniform(t[ok], xyz[ok])
     if rate_hz < fs:
-        xu = filters.zero_phase_lowpass(xu, fs, 0.4 * rate_hz, order=4)
+        xu = filters.zero_phase_lowpass(xu, fs, ANTI_ALIAS_FRACTION * rate_hz, order=4)
     tn = np.arange(tu[0], tu[-1], 1.0 / rate_hz)
     xn = np.column_stack([np.interp(tn, tu, xu[:, j]) for j in range(3)])
     if rotation is not None:

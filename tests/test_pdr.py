@@ -113,3 +113,16 @@ def test_track_error_of_a_shifted_copy_is_zero_and_of_a_scaled_one_is_the_excess
     long = Track(t, 1.1 * t, np.zeros(len(t)))
     err = pdr.track_error(long, ref)
     assert np.isclose(err.end_m, 10.0) and np.isclose(err.max_m, 10.0)
+
+
+def test_phyphox_loop_closes_within_5_percent():
+    from walktraj import datasets, steps
+
+    walk = datasets.load("phyphox-android-loop")
+    stated = datasets.entry("phyphox-android-loop").truth["distance_m"]
+    r = steps.detect_steps(walk)
+    lengths = steps.step_lengths(walk, r, "weinberg")
+    for method in ("blend", "gyro"):
+        h = pdr.pdr_heading(walk, method)
+        tr = pdr.dead_reckon_steps(r.times_s, lengths, h.t, h.heading_deg)
+        assert pdr.closure_error_m(tr) <= 0.05 * stated, method

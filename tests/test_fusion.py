@@ -389,3 +389,22 @@ def test_cli_track_rejects_a_bad_outage(capsys):
     with pytest.raises(SystemExit) as e:
         _cli(["track", log, "--gps-outage", "60-120"], capsys)
     assert e.value.code == 2
+
+
+def test_run_track_on_a_simulated_log_against_its_truth():
+    """The whole chain (steps, compass, gyro, GPS from a simulated phone) against the simulator's truth."""
+    from walktraj import simulate
+
+    cfg = simulate.suite(n=1, duration_s=150)[0]
+    sim = simulate.simulate_walk(cfg)
+    walk = sim.walk()
+    gcal = simulate.simulate_calibration(cfg, "gyro_calibration").walk()
+    src = fusion.prepare(walk, gcal, simulate.simulate_calibration(cfg, "compass_calibration").walk())
+    te, tn = src.plane.to_enu(sim.truth.lat, sim.truth.lon)
+    err = {}
+    for m in fusion.METHODS:
+        r = fusion.run_track(walk, m, sources=src)
+        e, n = r.track.at(sim.truth.t)
+        err[m] = np.median(np.hypot(e - te, n - tn))
+    assert err["ekf"] < 5.0
+    assert err["ekf"] < err["pdr"]

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 from scipy.integrate import cumulative_trapezoid
-from scipy.signal import find_peaks
+from scipy.signal import butter, filtfilt, find_peaks
 from scipy.spatial.transform import Rotation
 
 import walktraj
@@ -105,7 +105,8 @@ def test_noise_free_world_vertical_specific_force_averages_g(clean):
 
 def test_vertical_bounce_one_peak_per_step(clean):
     f_up = np.einsum("nj,nj->n", clean.R[:, 2, :], clean.acc_clean)
-    peaks, _ = find_peaks(f_up, height=G0 + 1.0)
+    b, a = butter(2, 3.0, fs=clean.config.rate_hz)  # the bounce, without the heel-strike jolts
+    peaks, _ = find_peaks(filtfilt(b, a, f_up), height=G0 + 0.5)  # short first steps bounce less
     assert len(peaks) == clean.truth.step_count
 
 

@@ -86,6 +86,11 @@ class SimConfig:
     bounce_ms2, sway_ms2 : float
         Vertical acceleration amplitude at step frequency for a step of mean length (it scales
         with (length / mean)^4, Weinberg's relation), lateral at stride frequency (m/s^2).
+    heel_strike_ms2, heel_strike_s : float
+        The jolt of each heel strike: a vertical pulse ``H (1 - tau / tau0) exp(-tau / tau0)``
+        (zero mean, so it moves the phone by a fraction of a millimetre) with broadband content up
+        to ~1 / (2 pi tau0) Hz, the part of real walking that a filter defined in samples lets
+        through at high rates.
     pitch_deg, roll_deg, hand_yaw_deg : float
         Mean hand-held attitude: top tilted up by pitch, rolled by roll, top pointing hand_yaw off
         the direction of travel.
@@ -93,6 +98,10 @@ class SimConfig:
         Hand wobble amplitude (pitch/roll/yaw) at stride and step frequency; 0 = rigid hand.
     accel_noise_ms2, accel_bias_ms2 : float
         White-noise standard deviation per axis, and standard deviation of the constant bias.
+    hand_jitter_ms2 : float
+        RMS per axis of the hand's vibration while walking (noise low-passed at 15 Hz, or just
+        below Nyquist): real motion too small to move the phone by more than a millimetre, so it
+        is added to the accelerometer reading, not to the kinematics (0 in ``acc_clean``).
     gyro_noise_rads, gyro_bias_rads, gyro_drift_rads_sqrt_s : float
         White noise, initial bias, bias random-walk intensity (rad/s/sqrt(s)).
     hard_iron_ut, soft_iron : float
@@ -135,12 +144,15 @@ class SimConfig:
     step_length_var: float = 0.10
     speed_swing: float = 0.10
     bounce_ms2: float = 3.0
+    heel_strike_ms2: float = 4.0
+    heel_strike_s: float = 0.02
     sway_ms2: float = 0.6
     pitch_deg: float = 10.0
     roll_deg: float = 2.0
     hand_yaw_deg: float = 3.0
     wobble_deg: float = 2.5
     accel_noise_ms2: float = 0.02
+    hand_jitter_ms2: float = 0.4
     accel_bias_ms2: float = 0.05
     gyro_noise_rads: float = 0.005
     gyro_bias_rads: float = 0.01
@@ -560,6 +572,8 @@ class _WalkMotion:
         # L = K (a_max - a_min)^(1/4) turned around (clipped so short first steps still register).
         amp = cfg.bounce_ms2 * np.clip((L / cfg.step_length_m) ** 4, 0.35, 3.0)
         bounce = amp * (np.sin(2 * np.pi * Phi) + 0.3 * np.sin(4 * np.pi * Phi)) * wk
+        tau = phi * T / cfg.heel_strike_s  # time since this step's heel strike, in pulse widths
+        bounce = bounce + cfg.heel_strike_ms2 * (1 - tau) * np.exp(-tau) * wk
         a_h = dv[:, None] * fwd - (v * dpsi)[:, None] * left + sway[:, None] * left
         acc = np.column_stack([a_h, bounce])
         # Attitude: hand pose + slow drift + wobble at stride (pi*Phi) and step (2*pi*Phi) frequency.
@@ -704,6 +718,12 @@ def _sample(cfg: SimConfig, motion, duration: float, kind: str, t0_utc: datetime
     gbias = phone.gyro_bias + (0.0 if nf else drift)
     noise = (lambda s, shape: np.zeros(shape)) if nf else (lambda s, shape: rng.standard_normal(shape) * s)
     acc = acc_clean + phone.accel_bias + noise(cfg.accel_noise_ms2, (n, 3))
+    if not nf and cfg.hand_jitter_ms2 > 0:
+        from scipy.signal import butter, sosfilt
+
+        sos = butter(2, min(15.0, 0.45 * cfg.rate_hz), fs=cfg.rate_hz, output="sos")
+        jit_a = sosfilt(sos, rng.standard_normal((n + 200, 3)), axis=0)[200:]  # skip the start-up
+        acc += cfg.hand_jitter_ms2 * jit_a / jit_a.std(axis=0) * m["walking"][:, None]
     gyro = gyro_clean + gbias + noise(cfg.gyro_noise_rads, (n, 3))
     mag_n = noise(cfg.mag_noise_ut, (n, 3))
     mag_raw = mag_clean @ phone.soft_iron.T + phone.hard_iron + mag_n

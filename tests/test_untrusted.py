@@ -199,3 +199,31 @@ def test_gallery_shows_a_hostile_title_escaped():
         for raw in ("<script>alert", "<img src=x", "${alert"):
             assert raw not in text
     assert escape("<script>") in page and escape("<script>") in docs[0]
+
+
+def test_a_worker_that_dies_fails_only_its_own_log(tmp_path, monkeypatch):
+    """A log that kills its worker process (as running out of memory would) breaks the process
+    pool; the batch reports that log and still finishes every other one."""
+    import multiprocessing
+
+    from walktraj.pipeline import batch_options, process_many
+
+    assert multiprocessing.get_start_method() == "fork"  # the patch below reaches the workers
+    real_run = pipeline._run
+
+    def run_or_die(path, *a, **kw):
+        if "die" in Path(path).name:
+            os._exit(137)
+        return real_run(path, *a, **kw)
+
+    monkeypatch.setattr(pipeline, "_run", run_or_die)
+    qt = MIRROR / "thesis-2015" / "SensorSendFile_SampleDataQt.txt"
+    (tmp_path / "in").mkdir()
+    paths = []
+    for name in ("a.txt", "die.txt", "b.txt", "c.txt"):
+        (tmp_path / "in" / name).write_bytes(qt.read_bytes())
+        paths.append(tmp_path / "in" / name)
+    opts = batch_options(paths, tmp_path / "in", tmp_path / "out", ProcessOptions(out_dir=tmp_path, figures=False))
+    results = process_many(paths, opts, jobs=2, progress=False)
+    assert [r.ok for r in results] == [True, False, True, True]
+    assert "die.txt" in results[1].error and "worker process died" in results[1].error

@@ -77,6 +77,9 @@ def stage_track(*, walk, options, out: Path, files: dict, layers: dict, gyro_cal
     info = {"method": options.method, "label": label, "distance_m": res.distance_m,
             "points": len(track), "trim_start_m": options.trim_start_m, "trim_end_m": options.trim_end_m,
             "details": res.details}
+    if options.method == "thesis":
+        # The thesis' final run (fusion.THESIS_FINAL) takes its speed from GPS, not from steps.
+        info["step_length_note"] = "the thesis fusion uses the GPS speed: --step-length changes steps.csv only"
     layers["_track_enu"] = (label, track.east_m, track.north_m)
     if res.lat is None:
         info["shown_points"] = 0

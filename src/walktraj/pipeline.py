@@ -310,7 +310,9 @@ def _run(path: Path, wid: str, o: ProcessOptions, out: Path, res: ProcessResult)
         if info:
             summary[name] = info
     summary["notes"] = res.notes
-    summary["files"] = {k: Path(v).name if k != "figures" else v for k, v in res.files.items()}
+    # Names relative to the output folder, so the folder can be moved or shared as it is.
+    summary["files"] = {k: (Path(v).name if k != "figures" else [f"figures/{Path(f).name}" for f in v])
+                        for k, v in res.files.items()}
     p = out / "summary.json"
     p.write_text(json.dumps(_jsonable(summary), indent=2, allow_nan=False))
     res.files["summary"] = str(p)

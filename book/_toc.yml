@@ -8,6 +8,7 @@ chapters:
 - file: chapters/03_magnetometer
 - file: chapters/04_steps
 - file: chapters/05_fusion
+- file: chapters/06_accuracy
 - file: book/gallery
 - file: book/your_walk
 - file: book/references

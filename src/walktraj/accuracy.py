@@ -169,3 +169,64 @@ def summary_table(df: pd.DataFrame) -> pd.DataFrame:
     g = df.assign(abs_value=df.value.abs()).groupby(["metric", "method"]).abs_value
     return pd.DataFrame({"median |error|": g.median(), "95th percentile": g.quantile(0.95),
                          "max": g.max(), "walks": g.count()})
+
+
+#: Targets for our method on the synthetic suite (issue 7): metric -> (limit, unit, wording).
+TARGETS = {
+    "step count error": (1.0, "%", "step count within {:g} % of the truth"),
+    "distance error": (2.0, "%", "distance within {:g} % of the truth"),
+    "track RMSE ratio": (0.6, "x raw GPS", "fused track RMSE at most {:g} x the raw GPS RMSE"),
+    "outage end error": (3.0, "% of distance in outage",
+                         "error at the end of a 60 s outage at most {:g} % of the distance walked in it"),
+}
+
+
+def rmse_ratio(df: pd.DataFrame) -> pd.DataFrame:
+    """Per walk and method, track RMSE divided by the raw GPS RMSE of the same walk."""
+    r = df[df.metric == "track RMSE"].pivot(index="walk", columns="method", values="value")
+    out = r.drop(columns="raw GPS").div(r["raw GPS"], axis=0)
+    return out.reset_index().melt(id_vars="walk", var_name="method", value_name="value").assign(
+        metric="track RMSE ratio", unit="x raw GPS")
+
+
+def targets_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Our method against each target: the median and the worst walk, and whether each meets it."""
+    both = pd.concat([df, rmse_ratio(df)], ignore_index=True)
+    rows = []
+    for metric, (limit, unit, text) in TARGETS.items():
+        v = both[(both.metric == metric) & (both.method == "ours")].value.abs()
+        rows.append({"target": text.format(limit), "limit": limit, "unit": unit,
+                     "median": float(v.median()), "worst walk": float(v.max()),
+                     "median meets it": bool(v.median() <= limit), "every walk meets it": bool(v.max() <= limit)})
+    return pd.DataFrame(rows).set_index("target")
+
+
+def heading_vs_pitch(config, pitches_deg, folder) -> pd.DataFrame:
+    """Compass heading error against how far the hand tilts the phone's top up.
+
+    One synthetic walk per pitch (roll 0, otherwise ``config``), written as a log with its compass
+    calibration log into ``folder`` and read back.
+
+    Returns
+    -------
+    DataFrame
+        Columns ``pitch_deg, method, median_abs_error_deg, p95_abs_error_deg``.
+    """
+    from pathlib import Path
+
+    from . import load, magnetometer, simulate
+
+    folder = Path(folder)
+    rows = []
+    for pitch in pitches_deg:
+        cfg = config.with_(pitch_deg=float(pitch), roll_deg=0.0, name=f"{config.name}-pitch{pitch:g}")
+        sim = simulate.simulate_walk(cfg)
+        w = load(simulate.write_sensorlog(sim, folder / f"{cfg.name}.csv", style="2015" if cfg.rate_hz < 20 else "v5"))
+        cal = load(simulate.write_calibration_logs(cfg, folder, style="2015" if cfg.rate_hz < 20 else "v5")["compass_calibration"])
+        for method, m in (("thesis", "thesis"), ("ours", "default")):
+            ch = magnetometer.compass_heading(w, cal, method=m)
+            ok = np.isfinite(ch.true_deg)
+            d = np.abs(angdiff(ch.true_deg[ok], interp_angle(ch.t[ok], sim.truth.t, sim.truth.phone_heading_deg)))
+            rows.append({"pitch_deg": float(pitch), "method": method, "median_abs_error_deg": float(np.median(d)),
+                         "p95_abs_error_deg": float(np.percentile(d, 95))})
+    return pd.DataFrame(rows)

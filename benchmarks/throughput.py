@@ -17,8 +17,8 @@ What it measures (wall time, best of ``--repeat`` runs, on a log made by
 * ``pipeline_s``: everything after the parse: ``process_log`` time minus ``parse_s`` (or, without
   ``process_log``, the load's overhead over the parse plus the stages). ``ratio`` = pipeline_s /
   parse_s; target <= 1.0;
-* memory: ``tracemalloc`` peak of Python allocations (numpy's included) during ``load`` and during
-  ``process_log``, in a separate run (tracemalloc slows Python code, so not during timing), against
+* memory: ``tracemalloc`` peak of Python allocations (numpy's included) of every stage on its own
+  (``peak_mem_mb`` = that of ``process_log``), in a separate run (tracemalloc slows Python code, so not during timing), against
   the size of the decoded arrays (every ndarray of the loaded Walk); target peak <= 5 x decoded.
   Also the process's maximum resident set size (``resource.getrusage``, includes the interpreter and
   libraries, whose baseline is reported).
@@ -215,26 +215,35 @@ def run_stages(path: Path, out_dir: Path, repeat: int, rows: int) -> tuple[list[
 
 
 def memory(path: Path, out_dir: Path) -> dict:
-    """tracemalloc peaks (MB) of load and of the whole pipeline, each on its own."""
+    """tracemalloc peaks (MB) of every stage, each on its own (above what was allocated before it)."""
     from walktraj import load
 
-    out = {}
-    gc.collect()
-    tracemalloc.start()
-    walk = load(path)
-    out["load_peak_mb"] = tracemalloc.get_traced_memory()[1] / MB
-    tracemalloc.stop()
-    out["decoded_mb"] = walk_nbytes(walk) / MB
-    del walk
-    process_log = find("walktraj.pipeline", "process_log")
-    options = find("walktraj.pipeline", "ProcessOptions")
-    if process_log is not None and options is not None:
+    out = {"stage_peak_mb": {}}
+    ctx: dict = {}
+    for name, fn in stage_table(path, out_dir):
+        if fn is None or (name != "load" and "walk" not in ctx):
+            continue
         gc.collect()
         tracemalloc.start()
-        res = process_log(path, options(out_dir=out_dir / "process-mem", method="ekf", figures=False))
-        out["pipeline_peak_mb"] = tracemalloc.get_traced_memory()[1] / MB
-        out["pipeline_ok"] = bool(res.ok)
+        try:
+            res = fn(ctx)
+        except Exception:  # reported by the timing pass
+            tracemalloc.stop()
+            continue
+        peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
+        out["stage_peak_mb"][name] = round(peak / MB, 1)
+        if name in KEYS:
+            ctx[KEYS[name]] = res
+        del res
+    walk = ctx.get("walk") or load(path)
+    out["load_peak_mb"] = out["stage_peak_mb"].get("load", float("nan"))
+    out["decoded_mb"] = walk_nbytes(walk) / MB
+    ctx.clear()
+    del walk
+    pipe = [v for k, v in out["stage_peak_mb"].items() if k.startswith("pipeline")]
+    if pipe:
+        out["pipeline_peak_mb"] = pipe[0]
     return out
 
 
@@ -340,6 +349,7 @@ def main(argv=None) -> int:
             "peak_mem_mb": round(peak, 1) if peak is not None else None,
             "peak_mem_source": "tracemalloc peak during process_log (Python + numpy allocations)",
             "load_peak_mem_mb": round(mem["load_peak_mb"], 1),
+            "stage_peak_mem_mb": mem["stage_peak_mb"],
             "decoded_mb": round(mem["decoded_mb"], 1),
             "peak_over_decoded": round(peak / mem["decoded_mb"], 2) if peak is not None else None,
             "peak_over_decoded_target": 5.0,
@@ -360,14 +370,16 @@ def main(argv=None) -> int:
               f"Python {m['python']}, numpy {m['numpy']}, pandas {m['pandas']}")
         print(f"log: {rows:,} rows x {cols} columns, {size_mb:.0f} MB, {report['duration_s'] or 0:.0f} s of walk; "
               f"best of {a.repeat}")
-        print(f"{'stage':55s} {'seconds':>9s} {'samples/s':>12s}")
+        print(f"{'stage':55s} {'seconds':>9s} {'samples/s':>12s} {'peak MB':>8s}")
         print(f"{'pandas.read_csv (parse only)':55s} {parse_s:9.3f} {rows / parse_s:12,.0f}")
         for r in stages:
+            pk = mem["stage_peak_mb"].get(r["stage"])
+            pk = f"{pk:8.0f}" if pk is not None else f"{'':8s}"
             if r["seconds"] is None:
                 print(f"{r['stage']:55s} {r['status']}")
             else:
                 extra = "" if r["status"] == "ok" else f"  ({r['status']})"
-                print(f"{r['stage']:55s} {r['seconds']:9.3f} {r['samples_per_s']:12,.0f}{extra}")
+                print(f"{r['stage']:55s} {r['seconds']:9.3f} {r['samples_per_s']:12,.0f} {pk}{extra}")
         print(f"\npipeline after parsing: {pipeline_s:.3f} s ({pipeline_def}); "
               f"ratio to the parse {report['ratio']:.2f} (target <= 1.0: "
               f"{'met' if report['ratio'] <= 1.0 else 'NOT met'})")

@@ -154,13 +154,37 @@ ADDED_WALK = "your-walk"
 HOSTILE_TITLE = "My walk <script>alert('title')</script> <img src=x onerror=alert('img')> ${alert(1)}"
 
 
+HOSTILE_DEVICE = "<script>alert('device')</script><b>iPhone</b>"
+HOSTILE_FILE_NAME = "walk <img src=y onerror=alert('file')>.zip"
+
+
+def _hostile_copy(src: Path, dest: Path) -> Path:
+    """The Sensor Logger zip with its Metadata.csv's device name replaced by markup: log metadata
+    is shown in the book, so it must be escaped there like a title."""
+    import csv
+    import zipfile
+
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename.endswith("Metadata.csv"):
+                rows = list(csv.reader(io.StringIO(data.decode("utf-8"))))
+                rows[1][rows[0].index("device name")] = HOSTILE_DEVICE
+                buf = io.StringIO()
+                csv.writer(buf, lineterminator="\n").writerows(rows)
+                data = buf.getvalue().encode("utf-8")
+            zout.writestr(info, data)
+    return dest
+
+
 @pytest.fixture(scope="session")
 def built(tmp_path_factory) -> dict:
     """The book to test: ``html`` folder and the ``walks`` (id -> title) it was built with.
 
     With ``WALKTRAJ_BOOK_HTML`` set, that build and the manifest it was built from. Otherwise the
     book is built here, from the repository's manifest plus one walk added with ``walktraj add``
-    (the Sensor Logger walk of the offline mirror, titled :data:`HOSTILE_TITLE`), into a
+    (a copy of the Sensor Logger walk of the offline mirror named :data:`HOSTILE_FILE_NAME`, whose
+    metadata names the device :data:`HOSTILE_DEVICE`, titled :data:`HOSTILE_TITLE`), into a
     temporary manifest folder (``WALKTRAJ_MANIFEST_DIR``), so the repository's data/ is untouched.
     """
     from walktraj import datasets
@@ -174,7 +198,8 @@ def built(tmp_path_factory) -> dict:
 
     manifest = tmp_path_factory.mktemp("manifest")
     shutil.copy(ROOT / "data" / "walks.toml", manifest / "walks.toml")
-    log = Path(os.environ["WALKTRAJ_DATA_MIRROR"]) / "sensorlogger-iphone13" / "SensorLogger-2025-04-28_22-04-35.zip"
+    src = Path(os.environ["WALKTRAJ_DATA_MIRROR"]) / "sensorlogger-iphone13" / "SensorLogger-2025-04-28_22-04-35.zip"
+    log = _hostile_copy(src, manifest / HOSTILE_FILE_NAME)
     old = os.environ.get("WALKTRAJ_MANIFEST_DIR")
     os.environ["WALKTRAJ_MANIFEST_DIR"] = str(manifest)
     try:

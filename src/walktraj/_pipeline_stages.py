@@ -35,7 +35,7 @@ def stage_steps(*, walk, options, out: Path, files: dict, layers: dict, gyro_cal
 
     src = _sources(walk, gyro_cal, compass_cal, layers) if walk.gyro is not None and len(walk.gyro) >= 2 else None
     if options.method == "thesis":
-        result = src.thesis_steps if src is not None and src.thesis_steps is not None else steps.detect_steps(walk, "thesis")
+        result = getattr(src, "thesis_steps", None) or steps.detect_steps(walk, "thesis")
     else:
         result = src.steps if src is not None else steps.detect_steps(walk, "default")
     if not result.count:

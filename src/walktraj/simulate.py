@@ -325,8 +325,13 @@ class SimWalk:
         return float(self.t_acc[-1] - self.t_acc[0])
 
     def walk(self) -> Walk:
-        """The same data as a :class:`walktraj.walk.Walk`, as :func:`walktraj.load` would give it
-        from the written file (without the round trip through CSV)."""
+        """The same data as a :class:`walktraj.walk.Walk`, without the round trip through CSV.
+
+        Like :func:`walktraj.load` of the v5-style file (raw magnetometer at the IMU rate, one clock;
+        the loaded file's clock is joined through ``loggingTime`` and so differs by a few ms). A
+        2015-style file has no raw magnetometer: loading it gives CLHeading's field at the heading
+        updates instead.
+        """
         g = self.gps
         meta = Metadata(format="simulated", app="walktraj.simulate", device="simulated phone",
                         platform="ios", start_utc=datetime.fromtimestamp(self.t0_unix, tz=timezone.utc),

@@ -21,6 +21,11 @@ import pandas as pd
 from .angles import angdiff, interp_angle
 
 
+#: A detection within this time (s) of a true heel strike counts as that step (the vertical
+#: acceleration of a step peaks about a quarter step, ~0.15 s, after the heel strike).
+STEP_MATCH_S = 0.3
+
+
 def _path_length(e, n) -> float:
     return float(np.sum(np.hypot(np.diff(e), np.diff(n))))
 
@@ -72,8 +77,19 @@ def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=No
 
     # Steps.
     n_true = truth.step_count
+    # A walking bout starts after a gap of more than a second between true steps.
+    first_of_bout = np.r_[True, np.diff(truth.step_times) > 1.0]
     for method, m in (("thesis", "thesis"), ("ours", "default")):
-        add(method, "step count error", 100.0 * (steps.detect_steps(w, m).count - n_true) / n_true, "%")
+        det = steps.detect_steps(w, m).times_s
+        add(method, "step count error", 100.0 * (len(det) - n_true) / n_true, "%")
+        # Missed and extra steps by one-to-one matching within STEP_MATCH_S (chapter 4's
+        # match_steps); a first step of a bout with no detection near it at all is also counted.
+        _, n_missed, n_extra, _ = steps.match_steps(det, truth.step_times, STEP_MATCH_S)
+        alone = (np.abs(truth.step_times[:, None] - det[None, :]).min(axis=1) > STEP_MATCH_S
+                 if len(det) else np.ones(n_true, bool))
+        add(method, "steps missed", n_missed, "steps")
+        add(method, "first steps of bouts missed", (alone & first_of_bout).sum(), "steps")
+        add(method, "extra steps", n_extra, "steps")
 
     # Tracks, on the fusion's own local plane; the truth goes onto the same plane.
     src = fusion.prepare(w, gc, cc)

@@ -277,3 +277,20 @@ def test_clheading_field_is_platform_calibrated_unless_asked_raw():
     und = np.linalg.solve(tr.soft_iron, (raw.head_xyz - tr.hard_iron_ut).T).T
     assert np.allclose(np.linalg.norm(und, axis=1), tr.field_total_ut)
     assert np.abs(np.linalg.norm(raw.head_xyz, axis=1) - tr.field_total_ut).max() > 5.0
+
+
+def test_v5_coremotion_columns_are_one_attitude():
+    sim = S.simulate_walk(short())
+    f = S.sensorlog_frame(sim, "v5")
+    q = f[[f"motionQuaternion{a}(R)" for a in "XYZW"]].to_numpy()
+    Rq = Rotation.from_quat(q).as_matrix()
+    # CoreMotion's frame differs from east/north/up only by a fixed turn about the vertical.
+    D = np.einsum("nij,nkj->nik", Rq, sim.R)
+    turn = np.arctan2(D[:, 1, 0], D[:, 0, 0])
+    assert np.allclose(D[:, 2, 2], 1.0) and np.allclose(np.angle(np.exp(1j * (turn - turn[0]))), 0.0, atol=1e-9)
+    grav = f[[f"motionGravity{a}(G)" for a in "XYZ"]].to_numpy()
+    assert np.allclose(grav, -Rq[:, 2, :], atol=1e-12)  # iOS gravity: minus world up, in g
+    assert np.allclose(f["motionPitch(rad)"], np.radians(sim.truth.pitch_deg))
+    yaw = np.unwrap(f["motionYaw(rad)"].to_numpy())
+    assert np.allclose(yaw - yaw[0], -np.radians(_unwrap_deg(sim.truth.phone_heading_deg) - sim.truth.phone_heading_deg[0]),
+                       atol=1e-6)

@@ -294,3 +294,11 @@ def test_v5_coremotion_columns_are_one_attitude():
     yaw = np.unwrap(f["motionYaw(rad)"].to_numpy())
     assert np.allclose(yaw - yaw[0], -np.radians(_unwrap_deg(sim.truth.phone_heading_deg) - sim.truth.phone_heading_deg[0]),
                        atol=1e-6)
+
+
+def test_gps_accuracy_degrades_after_an_outage_and_says_so():
+    sim = S.simulate_walk(S.SimConfig(gps_outages=((60.0, 30.0),), gps_drop_prob=0.0))
+    t, h = sim.gps["t"], sim.gps["h_acc_m"]
+    just_after = (t >= 90.0) & (t < 93.0)
+    settled = t > 150.0
+    assert h[just_after].min() > 1.8 * np.median(h[settled])

@@ -121,7 +121,8 @@ class SimConfig:
     gps_drop_prob : float
         Probability that a 1 Hz fix is missing.
     gps_outages : tuple of (start_s, duration_s)
-        Intervals with no fixes at all.
+        Intervals with no fixes at all. After each, the error and the reported accuracy start
+        2.5 times larger and settle with a 10 s time constant (re-acquisition).
     noise_free : bool
         Switch every sensor error off (truth-consistency checks).
     """
@@ -768,7 +769,13 @@ def _sample(cfg: SimConfig, motion, duration: float, kind: str, t0_utc: datetime
     a = np.exp(-1.0 / cfg.gps_tau_s)
     wgn = rng.standard_normal((3, len(t_gps)))
     wgn[:, 0] /= np.sqrt(1 - a**2)  # first state drawn from the stationary distribution
-    gm = lfilter([np.sqrt(1 - a**2)], [1.0, -a], wgn, axis=1) * cfg.gps_sigma_m
+    # After an outage the receiver re-acquires: its error (and the accuracy it reports) starts
+    # 2.5 times larger and settles with a 10 s time constant.
+    scale = np.ones(len(t_gps))
+    for _, b in outages:
+        after = t_gps >= b
+        scale[after] += 1.5 * np.exp(-(t_gps[after] - b) / 10.0)
+    gm = lfilter([np.sqrt(1 - a**2)], [1.0, -a], wgn, axis=1) * cfg.gps_sigma_m * scale
     if nf:
         gm[:] = 0.0
     mg = motion(t_gps)
@@ -776,7 +783,7 @@ def _sample(cfg: SimConfig, motion, duration: float, kind: str, t0_utc: datetime
     alt_g = cfg.alt_m + 1.5 * gm[2]
     spd = np.maximum(mg["v"] + noise(0.1, len(t_gps)), 0.0)
     course = np.where(spd > 0.3, _wrap360(np.degrees(mg["psi"]) + noise(5.0, len(t_gps))), -1.0)
-    h_acc = cfg.gps_sigma_m * np.sqrt(2.0) * (1.0 + (0 if nf else 0.1) * np.abs(rng.standard_normal(len(t_gps))))
+    h_acc = cfg.gps_sigma_m * scale * np.sqrt(2.0) * (1.0 + (0 if nf else 0.1) * np.abs(rng.standard_normal(len(t_gps))))
     v_acc = 1.5 * h_acc
     gps = dict(t=t_gps[keep], lat=lat_g[keep], lon=lon_g[keep], alt_m=alt_g[keep], speed_mps=spd[keep],
                course_deg=course[keep], h_acc_m=h_acc[keep], v_acc_m=v_acc[keep])

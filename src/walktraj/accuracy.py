@@ -149,34 +149,59 @@ def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=No
     return SyntheticResult(name, rows, herr)
 
 
-def evaluate_real(walk, truth: dict, walk_id: str) -> list[dict]:
-    """Step count and (where stated) distance errors of both methods on a real log.
+def evaluate_real(walk, truth: dict, walk_id: str, gyro_calibration=None, compass_calibration=None) -> list[dict]:
+    """Errors of both methods on a real log, as far as its references allow.
 
-    Only references that are ground truth count (foot pads, a stated count); a phone's pedometer
-    is not, and is left out.
+    * step count (and, where stated, distance) against an independent count: foot pads or a
+      stated count. A phone's pedometer is not ground truth, nor a count the thesis reports for
+      its own detector: those are left out;
+    * loop closure, for a walk stated to end where it started: the distance between the track's
+      first and last points, in % of the stated distance;
+    * the end of GPS outages, for a walk with good GPS: fixes withheld over 60 s windows
+      (:func:`walktraj.fusion.outage_evaluation`), the error against the withheld fix (itself a few
+      metres off: a reference, not truth).
 
     Returns
     -------
     list of dict
-        Rows as in :class:`SyntheticResult` (empty when the log has no ground truth).
+        Rows as in :class:`SyntheticResult` plus ``reference`` (empty when nothing applies).
     """
-    from . import steps
+    from . import fusion, steps
+
+    rows = []
+    rate = float(walk.accel.rate_hz)
+
+    def add(method, metric, value, unit, reference):
+        rows.append({"walk": walk_id, "rate_hz": rate, "method": method, "metric": metric,
+                     "value": float(value), "unit": unit, "reference": reference})
 
     ref = steps.reference_count(walk, truth)
-    rows = []
-    if ref is None or not ref.is_truth:
+    if ref is not None and ref.is_truth:
+        row = steps.summary_row(walk, truth, walk_id)
+        for method, key in (("thesis", "thesis_error_pct"), ("ours", "our_error_pct")):
+            add(method, "step count error", row[key], "%", ref.kind)
+        if truth.get("distance_m"):
+            d = float(truth["distance_m"])
+            ours = row["weinberg_gps"] if np.isfinite(row["weinberg_gps"]) else row["weinberg"]
+            for method, v in (("thesis", row["thesis_0.7m"]), ("ours", ours)):
+                add(method, "distance error", 100.0 * (float(v) - d) / d, "%", "stated distance")
+    if walk.gyro is None or len(walk.gyro) < 2:
         return rows
-    row = steps.summary_row(walk, truth, walk_id)
-    rate = float(walk.accel.rate_hz)
-    for method, key in (("thesis", "thesis_error_pct"), ("ours", "our_error_pct")):
-        rows.append({"walk": walk_id, "rate_hz": rate, "method": method, "metric": "step count error",
-                     "value": float(row[key]), "unit": "%", "reference": ref.kind})
-    if truth.get("distance_m"):
-        d = float(truth["distance_m"])
-        ours = row["weinberg_gps"] if np.isfinite(row["weinberg_gps"]) else row["weinberg"]
-        for method, v in (("thesis", row["thesis_0.7m"]), ("ours", ours)):
-            rows.append({"walk": walk_id, "rate_hz": rate, "method": method, "metric": "distance error",
-                         "value": 100.0 * (float(v) - d) / d, "unit": "%", "reference": "stated distance"})
+    src = None
+    if truth.get("closed_loop") and truth.get("distance_m"):
+        src = fusion.prepare(walk, gyro_calibration, compass_calibration)
+        for method, m in (("thesis", "thesis"), ("ours", "ekf"), ("gyro dead reckoning", "pdr")):
+            tr = fusion.run_track(walk, m, sources=src).track
+            gap = np.hypot(tr.east_m[-1] - tr.east_m[0], tr.north_m[-1] - tr.north_m[0])
+            add(method, "loop closure error", 100.0 * gap / float(truth["distance_m"]), "% of distance",
+                "stated closed loop")
+    if walk.gps is not None and fusion.good_gps(walk):
+        src = src or fusion.prepare(walk, gyro_calibration, compass_calibration)
+        out = fusion.outage_evaluation(src, durations=(60.0,), walk_id=walk_id)
+        names = {"EKF": "ours", fusion.THESIS_FINAL.label: "thesis"}
+        for label, g in out.groupby("method"):
+            if label in names:
+                add(names[label], "60 s outage end error (median)", g.error_m.median(), "m", "withheld GPS fix")
     return rows
 
 

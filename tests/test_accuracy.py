@@ -30,3 +30,16 @@ def test_every_metric_for_both_methods(tmp_path):
     assert np.isfinite(df.value).all()
     table = accuracy.summary_table(df)
     assert (table["median |error|"] <= table["max"] + 1e-12).all()
+
+
+def test_real_log_references_that_apply_and_only_those():
+    from walktraj import datasets
+
+    loop = pd.DataFrame(accuracy.evaluate_real(datasets.load("phyphox-android-loop"),
+                                               datasets.entry("phyphox-android-loop").truth, "phyphox-android-loop"))
+    assert set(loop[loop.metric == "step count error"].method) == {"thesis", "ours"}
+    assert set(loop[loop.metric == "loop closure error"].method) == {"thesis", "ours", "gyro dead reckoning"}
+    # A pedometer count is not ground truth: no step rows for the v5 walk.
+    v5 = accuracy.evaluate_real(datasets.load("sensorlog-v5-iphone"), datasets.entry("sensorlog-v5-iphone").truth,
+                                "sensorlog-v5-iphone")
+    assert not [r for r in v5 if r["metric"] == "step count error"]

@@ -345,6 +345,7 @@ def main(argv=None) -> int:
             "load_over_parse": round(load_s / parse_s, 3) if load_s else None,
             "pipeline_s": round(pipeline_s, 3), "end_to_end_s": round(end_to_end, 3),
             "ratio": round(pipeline_s / parse_s, 3), "ratio_target": 1.0,
+            "end_to_end_over_parse": round(end_to_end / parse_s, 3),
             "pipeline_definition": pipeline_def,
             "peak_mem_mb": round(peak, 1) if peak is not None else None,
             "peak_mem_source": "tracemalloc peak during process_log (Python + numpy allocations)",

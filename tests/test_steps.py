@@ -7,13 +7,14 @@ from walktraj.walk import G0, GPS, Accelerometer, Metadata, Walk
 
 
 def synthetic_walk(fs, cadence_hz, bouts=((5.0, 45.0),), duration_s=None, seed=0, tilt_deg=30.0,
-                   amp_mps2=2.0, noise_mps2=0.05, handling_at_s=(), jitter=0.1):
+                   amp_mps2=2.0, noise_mps2=0.05, handling_at_s=(), jitter=0.1, first_step_gain=1.0):
     """A phone held at a tilt, walking in ``bouts`` at ``cadence_hz``, still in between.
 
     The vertical acceleration of a bout is ``A sin(2 pi phi)`` plus a heel-strike harmonic and a
     stride sway, with the phase ``phi`` advancing one per step; a step is where ``phi`` crosses
     k + 1/4 (the fundamental's crest). Cadence drifts by +-5 % during a bout. Returns the walk and
-    the true step times (s).
+    the true step times (s). ``first_step_gain`` scales each bout's first step (a soft step off
+    a standstill).
     """
     rng = np.random.default_rng(seed)
     duration_s = duration_s or bouts[-1][1] + 5.0
@@ -31,7 +32,7 @@ def synthetic_walk(fs, cadence_hz, bouts=((5.0, 45.0),), duration_s=None, seed=0
         # A bout is whole steps: it stops where the phase last passes an integer.
         whole = phi <= np.floor(phi[-1])
         a_v[inside] = whole * amp_mps2 * (np.sin(2 * np.pi * phi) + 0.3 * np.sin(4 * np.pi * phi + 0.5)
-                                          + 0.2 * np.sin(np.pi * phi))
+                                          + 0.2 * np.sin(np.pi * phi)) * np.where(phi < 1.0, first_step_gain, 1.0)
         k = np.arange(0, np.floor(phi[-1]))
         truth.append(b0 + np.interp(k + 0.25, phi, tt))
     for th in handling_at_s:  # picking the phone up: a big, single, non-periodic jolt
@@ -56,6 +57,17 @@ def test_default_step_times_within_a_tenth_of_a_step(fs, cadence):
     r = steps.detect_steps(walk)
     assert r.count == len(truth)
     assert np.allclose(r.times_s, truth, atol=0.1 / cadence)
+
+
+@pytest.mark.parametrize("fs,cadence", [(17.2, 1.8), (50, 2.0), (100, 1.6)])
+def test_soft_first_step_of_each_bout_is_counted(fs, cadence):
+    # each bout's first step at 35 % of the swing (the simulator's floor), below the walking test
+    walk, truth = synthetic_walk(fs, cadence, bouts=((8.0, 30.0), (40.0, 60.0)), duration_s=70.0,
+                                 seed=7, first_step_gain=0.35)
+    r = steps.detect_steps(walk)
+    assert r.count == len(truth)
+    first = truth[np.r_[True, np.diff(truth) > 2.0]]
+    assert np.abs(r.times_s[:, None] - first[None, :]).min(axis=0).max() < 0.1 / cadence
 
 
 @pytest.mark.parametrize("fs", [15, 100])

@@ -40,7 +40,8 @@ Two detectors share one result type, :class:`StepResult`:
        (``2 sqrt 2`` times its RMS, the swing of a sinusoid). Both thresholds scale with the walk
        itself, so no unit or phone-specific constant enters. Peak times are refined by fitting a
        parabola through the three samples around each peak, so a 15 Hz log still times steps to a
-       few milliseconds.
+       few milliseconds. The soft first step of a bout, off a standstill, is also counted when it
+       moves more than standing does (:func:`_step_peaks`).
 
 Step length models (:func:`step_lengths`): the thesis' fixed 0.65 m (text) / 0.7 m (program),
 Weinberg's ``K * (a_max - a_min) ** (1/4)`` per step (Analog Devices AN-602, 2002), and the same
@@ -98,6 +99,8 @@ BAND_LOW, BAND_HIGH = 0.6, 1.6
 MIN_INTERVAL_FRACTION = 0.6
 #: A step's peak prominence is at least this fraction of the segment's typical swing.
 MIN_PROMINENCE_FRACTION = 0.25
+#: A bout's soft first step comes at most this many step periods before the next step.
+EDGE_GAP_PERIODS = 1.5
 
 #: Weinberg constant K (m per (m/s^2)^(1/4)) used when a walk has no good GPS to calibrate it.
 #: It is the value :func:`calibrate_weinberg` fits on the thesis walk (``tests/test_steps.py``
@@ -391,6 +394,43 @@ def _detect_thesis(walk: Walk) -> StepResult:
     )
 
 
+def _step_peaks(x: np.ndarray, fs: float, f_c: float, min_prominence: float, lead: int = 0) -> np.ndarray:
+    """Indices of the step peaks of a band-passed walking segment ``x`` (m/s^2) at cadence ``f_c``
+    (Hz), sampled at ``fs`` (Hz); the band-pass ran from ``lead`` samples before ``x``.
+
+    A peak is a step when its prominence reaches ``min_prominence`` (a fraction of the walking
+    swing). The first step of a bout, off a standstill, is short and soft (its peak a sixth to a
+    fifth of the swing on the synthetic walks) and fails that test, so a weaker peak also counts
+    where a bout starts: when it is the peak right before an accepted step with none within
+    :data:`EDGE_GAP_PERIODS` periods before it, is itself that close to the step, and moves more
+    than standing does (prominence above the idle test's swing, ``2 sqrt 2`` x
+    :data:`MIN_STD_MPS2`). Not at a bout's end: the last step is a full one, and the weak peak
+    after it is the band-pass ringing as the signal stops (measured: 17 extra steps on the
+    synthetic suite when the end was allowed too).
+    """
+    idle_swing = 2.0 * np.sqrt(2.0) * MIN_STD_MPS2
+    pk, pr = signal.find_peaks(x, distance=max(int(MIN_INTERVAL_FRACTION * fs / f_c), 1),
+                               prominence=min(idle_swing, min_prominence))
+    prom = pr["prominences"]
+    strong = prom >= min_prominence
+    weak = ~strong & (prom >= idle_swing)
+    if not weak.any() or not strong.any():
+        return pk[strong]
+    # Bout starts: accepted steps with none in the EDGE_GAP_PERIODS before them. Each may take the
+    # one weak peak right before it, if that is close enough and past the filter's start-up
+    # transient (one period into the filtered stretch, which begins ``lead`` samples before x).
+    near = EDGE_GAP_PERIODS * fs / f_c
+    si = np.flatnonzero(strong)
+    starts = si[np.r_[True, np.diff(pk[si]) > near]]
+    prev = starts - 1
+    ok = (prev >= 0) & (starts > 0)
+    prev = prev[ok]
+    cand = prev[weak[prev] & (pk[starts[ok]] - pk[prev] <= near) & (pk[prev] + lead >= fs / f_c)]
+    keep = strong.copy()
+    keep[cand] = True
+    return pk[keep]
+
+
 def _detect_default(walk: Walk) -> StepResult:
     tu, a_v, fs = vertical_acceleration(walk)
     segs = walking_segments(tu, a_v, fs)
@@ -404,12 +444,11 @@ def _detect_default(walk: Walk) -> StepResult:
         cads.append(f_c)
         bp = _bandpass(a_v[j0:j1], fs, BAND_LOW * f_c, BAND_HIGH * f_c)
         core = bp[i0 - j0:i1 - j0 + 1]
-        bp_all[i0:i1 + 1] = core
         swing = 2.0 * np.sqrt(2.0) * np.sqrt(np.mean(core ** 2))
-        pk, _ = signal.find_peaks(core, distance=max(int(MIN_INTERVAL_FRACTION * fs / f_c), 1),
-                                  prominence=MIN_PROMINENCE_FRACTION * swing)
-        ts = tu[i0 + pk] + _parabolic(core, pk) / fs
         period = 1.0 / f_c
+        bp_all[i0:i1 + 1] = core
+        pk = _step_peaks(core, fs, f_c, MIN_PROMINENCE_FRACTION * swing, i0 - j0)
+        ts = tu[i0 + pk] + _parabolic(core, pk) / fs
         # Walking time runs from half a step before the first step to half a step after the last:
         # the windows that found the segment reach up to half a window beyond the walking.
         if len(ts):
@@ -434,7 +473,7 @@ def _detect_default(walk: Walk) -> StepResult:
                 "min_std_mps2": MIN_STD_MPS2, "min_autocorr": MIN_AUTOCORR,
                 "merge_gap_s": MERGE_GAP_S, "min_segment_s": MIN_SEGMENT_S,
                 "band": (BAND_LOW, BAND_HIGH), "min_interval_fraction": MIN_INTERVAL_FRACTION,
-                "min_prominence_fraction": MIN_PROMINENCE_FRACTION, "rate_hz": fs,
+                "min_prominence_fraction": MIN_PROMINENCE_FRACTION, "edge_gap_periods": EDGE_GAP_PERIODS, "rate_hz": fs,
                 "nonfinite_bridged": int(np.sum(~np.all(np.isfinite(walk.accel.xyz), axis=1)))},
     )
 

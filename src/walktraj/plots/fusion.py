@@ -117,7 +117,8 @@ def alpha_sweep(table, title: str, mark=(0.8, 0.8)):
     ax.set_xlabel(r"$\alpha_p$ (GPS weight)")
     ax.set_ylabel(r"$\alpha_\theta$ (compass weight)")
     ax.set_title(title)
-    ax.legend(fontsize=8, loc="upper left")
+    # Below the axes: inside, the legend would hide the cells of the top-left corner.
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False)
     fig.tight_layout()
     return fig
 

@@ -177,7 +177,7 @@ def test_gps_calibration_recovers_k():
     walk, _ = synthetic_walk(50, 2.0, bouts=((0.0, 60.0),), duration_s=60.0, seed=9)
     walk = with_gps(walk, speed_mps=1.4)
     r = steps.detect_steps(walk)
-    fit = steps.calibrate_weinberg(walk, r)
+    fit = steps.calibrate_weinberg(walk, r, source="path")
     gd = steps.gps_distance(walk)
     (a, b), = gd.stretches
     inside = (r.times_s >= a) & (r.times_s <= b)
@@ -185,6 +185,21 @@ def test_gps_calibration_recovers_k():
     assert np.isclose(fit.k, expected, rtol=1e-9)
     # and the calibrated lengths add up to the GPS distance over the stretch
     assert np.isclose(steps.step_lengths(walk, r, "gps").sum(), gd.distance_m, rtol=0.03)
+
+
+def test_speed_calibration_ignores_correlated_position_error():
+    # 1 Hz fixes whose position error is a slow drift (+6 m over the minute, as Gauss-Markov GPS
+    # error does), with an unbiased speed: the path length is 10 % long, the speed fit is not.
+    walk, _ = synthetic_walk(50, 2.0, bouts=((0.0, 60.0),), duration_s=60.0, seed=9)
+    walk = with_gps(walk, speed_mps=1.0)
+    drift = 0.1 * walk.gps.t
+    walk.gps.lat = walk.gps.lat + np.degrees(drift / 6_356_752.0)
+    r = steps.detect_steps(walk)
+    speed, path = steps.calibrate_weinberg(walk, r, "speed"), steps.calibrate_weinberg(walk, r, "path")
+    assert speed.source == "speed" and path.source == "path"
+    walked = 1.0 * (r.times_s[-1] - r.times_s[0] + 1.0 / r.cadence_hz)
+    assert np.isclose(np.sum(speed.k * r.amplitude_mps2 ** 0.25), walked, rtol=0.03)
+    assert path.k > 1.07 * speed.k
 
 
 def test_gps_distance_of_straight_line():
@@ -210,7 +225,7 @@ def thesis_walk():
 
 
 def test_default_weinberg_k_is_the_thesis_walk_fit(thesis_walk):
-    fit = steps.calibrate_weinberg(thesis_walk, steps.detect_steps(thesis_walk))
+    fit = steps.calibrate_weinberg(thesis_walk, steps.detect_steps(thesis_walk), source="path")
     assert np.isclose(fit.k, steps.WEINBERG_K_DEFAULT, rtol=0.05)
 
 

@@ -675,7 +675,8 @@ class WalkSources:
     gps_t, gps_e, gps_n, gps_acc : ndarray
         All GPS fixes on the plane (s, m, m, m).
     steps, step_lengths_m : StepResult, ndarray
-        Chapter 4's default detector and Weinberg lengths (own sensors).
+        Chapter 4's default detector and Weinberg lengths, K calibrated on the walk's good GPS
+        (:func:`walktraj.steps.calibrate_weinberg`) where it has some, else the default K.
     thesis_steps : StepResult or None
         The thesis' detector (for the thesis' step speed).
     t_gyro, rate, cum_h : ndarray
@@ -731,7 +732,13 @@ def prepare(walk, gyro_calibration=None, compass_calibration=None) -> WalkSource
         gt = ge = gn = gacc = np.zeros(0)
         notes.append("no GPS fix: the track is on a local frame with an arbitrary origin")
     res = st.detect_steps(walk, "default")
-    lengths = st.step_lengths(walk, res, model="weinberg") if res.count else np.zeros(0)
+    # Weinberg lengths with K calibrated on the walk's own good GPS (its speed where logged),
+    # else the default K: the EKF's step-scale state then only has to follow small changes.
+    fit = st.calibrate_weinberg(walk, res) if res.count else None
+    lengths = (st.weinberg(res.amplitude_mps2, fit.k) if fit is not None
+               else st.step_lengths(walk, res, model="weinberg") if res.count else np.zeros(0))
+    if res.count and fit is None:
+        notes.append(f"no good GPS to calibrate the step length: Weinberg K = {st.WEINBERG_K_DEFAULT}")
     try:
         tres = st.detect_steps(walk, "thesis")
     except ValueError as e:  # reported; the thesis' speed then falls back

@@ -103,9 +103,9 @@ MIN_PROMINENCE_FRACTION = 0.25
 EDGE_GAP_PERIODS = 1.5
 
 #: Weinberg constant K (m per (m/s^2)^(1/4)) used when a walk has no good GPS to calibrate it.
-#: It is the value :func:`calibrate_weinberg` fits on the thesis walk (``tests/test_steps.py``
-#: checks that it still does, within 5%), so it is measured, not chosen; on another person or
-#: phone it is only a first guess.
+#: It is the value :func:`calibrate_weinberg` fits on the thesis walk's GPS path length
+#: (``source="path"``; ``tests/test_steps.py`` checks that it still does, within 5%), so it is
+#: measured, not chosen; on another person or phone it is only a first guess.
 WEINBERG_K_DEFAULT = 0.45
 #: A GPS fix is good for calibration when its horizontal accuracy is at most this (m).
 GOOD_GPS_ACC_M = 10.0
@@ -614,10 +614,13 @@ class StepLengthFit:
     mean_step_m : float
         Mean fitted step length over the calibration stretches (m).
     gps_distance_m : float
-        Smoothed GPS path length over the stretches (m).
+        GPS distance (m) the steps were fitted to: the integral of the GPS speed ("speed") or the
+        smoothed path length ("path") over the stretches.
     n_steps : int
         Steps inside the stretches.
     stretches : list of (start_s, end_s)
+    source : str
+        "speed" or "path".
     """
 
     k: float
@@ -625,25 +628,46 @@ class StepLengthFit:
     gps_distance_m: float
     n_steps: int
     stretches: list[tuple[float, float]]
+    source: str = "path"
 
 
-def calibrate_weinberg(walk: Walk, result: StepResult, **gps_kw) -> StepLengthFit | None:
+#: Two GPS speeds at most this far apart (s) bound one calibration interval.
+MAX_SPEED_GAP_S = 1.5
+
+
+def calibrate_weinberg(walk: Walk, result: StepResult, source: str = "auto", **gps_kw) -> StepLengthFit | None:
     """Fit Weinberg's K so the steps inside good-GPS stretches add up to the GPS distance there.
 
     The least-squares K for ``sum(K * amp_i ** 0.25) = D`` is simply ``D / sum(amp_i ** 0.25)``.
+
+    ``source="speed"`` takes ``D`` from the GPS speed (the receiver's Doppler measurement),
+    integrated over the intervals between consecutive good fixes (at most
+    :data:`MAX_SPEED_GAP_S` apart) in which the steps say the walker moved, against the steps'
+    distance accrued over the same intervals. The position error of GPS is slowly correlated
+    (tens of seconds), so a path length over a stretch of a minute or less carries metres of it;
+    the speed's error is independent from fix to fix and averages out. ``source="path"`` takes the
+    smoothed path length of the good stretches (:func:`gps_distance`). ``"auto"``: speed where
+    the log has it, else path.
 
     Parameters
     ----------
     walk : Walk
     result : StepResult
+    source : {"auto", "speed", "path"}
     **gps_kw
-        Passed to :func:`gps_distance`.
+        Passed to :func:`gps_distance` (``max_acc_m`` also selects the fixes for "speed").
 
     Returns
     -------
     StepLengthFit or None
         None when the walk has no good GPS stretch with steps in it.
     """
+    if source not in ("auto", "speed", "path"):
+        raise ValueError(f"source must be 'auto', 'speed' or 'path', not {source!r}")
+    g = walk.gps
+    has_speed = g is not None and len(g) >= 3 and np.isfinite(g.speed_mps).sum() >= 3
+    if source == "speed" or (source == "auto" and has_speed):
+        return _calibrate_on_speed(walk, result, gps_kw.get("max_acc_m", GOOD_GPS_ACC_M)) if has_speed else None
     gd = gps_distance(walk, **gps_kw)
     if gd is None or not gd.stretches:
         return None
@@ -655,7 +679,34 @@ def calibrate_weinberg(walk: Walk, result: StepResult, **gps_kw) -> StepLengthFi
     root = np.power(result.amplitude_mps2[inside], 0.25)
     k = gd.distance_m / float(np.sum(root))
     return StepLengthFit(k=k, mean_step_m=gd.distance_m / int(inside.sum()), gps_distance_m=gd.distance_m,
-                         n_steps=int(inside.sum()), stretches=gd.stretches)
+                         n_steps=int(inside.sum()), stretches=gd.stretches, source="path")
+
+
+def _calibrate_on_speed(walk: Walk, result: StepResult, max_acc_m: float) -> StepLengthFit | None:
+    """:func:`calibrate_weinberg` with ``source="speed"``."""
+    from .fusion import step_distance_at
+
+    g = walk.gps
+    spd, acc = np.asarray(g.speed_mps, dtype=float), np.asarray(g.h_acc_m, dtype=float)
+    ok = np.isfinite(spd) & (spd >= 0) & np.isfinite(acc) & (acc <= max_acc_m)
+    t, v = np.asarray(g.t, dtype=float)[ok], spd[ok]
+    if len(t) < 3 or result.count < 10:
+        return None
+    root = np.power(np.maximum(result.amplitude_mps2, 0.0), 0.25)
+    unit = np.diff(step_distance_at(t, result.times_s, root, result.intervals_s))  # K = 1
+    dt = np.diff(t)
+    use = (dt <= MAX_SPEED_GAP_S) & (unit > 0)
+    # at least ten steps' worth and MIN_GPS_STRETCH_S of walking under good fixes
+    if use.sum() == 0 or dt[use].sum() < MIN_GPS_STRETCH_S or unit[use].sum() < 10 * np.median(root):
+        return None
+    dist = float(np.sum(0.5 * (v[1:] + v[:-1])[use] * dt[use]))
+    k = dist / float(unit[use].sum())
+    # the calibration stretches: runs of used intervals
+    d = np.diff(np.r_[0, use.astype(int), 0])
+    runs = [(float(t[a]), float(t[b])) for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1))]
+    n = int(sum(((result.times_s > a) & (result.times_s <= b)).sum() for a, b in runs))
+    return StepLengthFit(k=k, mean_step_m=dist / max(n, 1), gps_distance_m=dist, n_steps=n, stretches=runs,
+                         source="speed")
 
 
 STEP_MODELS = ("thesis-program", "thesis-text", "fixed", "weinberg", "gps")

@@ -10,7 +10,9 @@
   is set to "auto", the mode the theme falls back to anyway.
 
 Found by ``tests/test_browser.py``; loaded through ``sphinx: local_extensions`` in ``book/_config.yml``.
+It also adds one style sheet, ``static/walktraj.css`` (see that file).
 """
+from pathlib import Path
 
 
 def _page(app, pagename, templatename, context, doctree):
@@ -31,7 +33,15 @@ def _page(app, pagename, templatename, context, doctree):
     context["script_files"] = kept
 
 
+def _static(app, config):
+    # static/walktraj.css: a wide table shown through {glue:figure} scrolls instead of running over
+    # the page's right-hand column (a <figure> does not scroll the way a cell's output does).
+    config.html_static_path.append(str(Path(__file__).parent / "static"))
+
+
 def setup(app):
+    app.connect("config-inited", _static)
+    app.add_css_file("walktraj.css")
     # After other extensions have added their page scripts.
     app.connect("html-page-context", _page, priority=900)
     return {"parallel_read_safe": True, "parallel_write_safe": True}

@@ -356,3 +356,82 @@ def drop_nan_rows(xyz: np.ndarray, t: np.ndarray, stream: str, repairs: list[Rep
     if path is not None and bad.all():
         raise LogFormatError(path, f"stream {stream!r} has no row with all three axes filled")
     return xyz[~bad], t[~bad]
+
+
+# --- large files: parsed in chunks straight from disk, only the columns a reader uses ---------
+
+#: Files at least this large (bytes) take :func:`read_csv_streamed`; smaller ones are read whole
+#: (as fast at that size, and the one path every bad-input test exercises).
+STREAM_MIN_BYTES = 8 << 20
+#: Rows per chunk of :func:`read_csv_streamed`: a chunk of every column (~20 MB for SensorLog's 82)
+#: is the only transient on top of the kept columns.
+STREAM_CHUNK_ROWS = 32768
+
+
+def read_csv_streamed(path, keep, *, sep: str = ",", chunk_rows: int | None = None):
+    """A CSV's kept columns, parsed in chunks from the file, as :func:`read_csv_text` would give them.
+
+    Every column is tokenised (so a row with too many fields still fails: ``usecols`` would
+    silently accept it), but only the columns ``keep(name)`` selects are held, and no copy of the
+    file is made. Only the happy path is handled here: the caller falls back to
+    :func:`read_csv_text` on ``None`` or on any exception, so bad input gets exactly that reader's
+    errors and repairs.
+
+    Returns
+    -------
+    (DataFrame, list of str) or None
+        The kept columns (index = data row number) and the names of all columns; None when the
+        file does not end in a newline (a possibly cut-off last line, repaired by the whole-file
+        reader), has no data row, or a kept column's type differs between chunks in a way only a
+        whole-column parse settles.
+    """
+    p = Path(path)
+    with open(p, "rb") as f:
+        f.seek(-1, 2)
+        if f.read(1) != b"\n":
+            return None
+    parts: dict[str, list] = {}
+    names = None
+    kw = dict(sep=sep, skipinitialspace=True, low_memory=False, encoding="utf-8-sig",
+              chunksize=chunk_rows or STREAM_CHUNK_ROWS)
+    with pd.read_csv(p, **kw) as reader:
+        for ch in reader:
+            if names is None:
+                names = [str(c) for c in ch.columns]
+                parts = {c: [] for c in ch.columns if keep(str(c))}
+            for c, lst in parts.items():
+                col = ch[c]  # a numpy column as its ndarray (a view), an extension one as its array
+                lst.append(col.to_numpy() if isinstance(col.dtype, np.dtype) else col.array)
+            del ch
+    if names is None:
+        return None
+    data = {}
+    for c in list(parts):
+        arr = _concat_chunks(parts.pop(c))
+        if arr is None:
+            return None
+        data[c] = arr
+    return pd.DataFrame(data, copy=False), names
+
+
+def _concat_chunks(arrs):
+    """One column from its chunks, with the dtype a whole-column parse infers; None if unsure."""
+    dtypes = {a.dtype for a in arrs}
+    if len(dtypes) == 1:
+        return type(arrs[0])._concat_same_type(arrs) if not isinstance(arrs[0], np.ndarray) else np.concatenate(arrs)
+    kinds = {d.kind if isinstance(d, np.dtype) else "x" for d in dtypes}
+    if kinds <= {"i", "f"} and dtypes <= {np.dtype(np.int64), np.dtype(np.float64)}:
+        # ints and floats: the whole column is float64; ints below 2**53 convert exactly
+        ints = [np.asarray(a) for a in arrs if a.dtype.kind == "i"]
+        if all(len(a) == 0 or np.abs(a).max() < 2**53 for a in ints):
+            return np.concatenate([np.asarray(a, dtype=np.float64) for a in arrs])
+        return None
+    # text with some chunks all empty (float NaN): the whole column is text with missing values
+    text = {d for d in dtypes if not (isinstance(d, np.dtype) and d.kind == "f")}
+    empty_floats = all(np.isnan(np.asarray(a)).all() for a in arrs if isinstance(a.dtype, np.dtype) and a.dtype.kind == "f")
+    if len(text) == 1 and empty_floats:
+        (d,) = text
+        if d == np.dtype(object) or (not isinstance(d, np.dtype) and d.kind == "O"):
+            obj = np.concatenate([np.asarray(a, dtype=object) for a in arrs])
+            return obj if d == np.dtype(object) else pd.array(obj, dtype=d)
+    return None

@@ -18,6 +18,7 @@ UNIX timestamps (which update several times a second).
 """
 from __future__ import annotations
 
+import os
 import re
 from datetime import datetime, timezone
 
@@ -26,13 +27,25 @@ import pandas as pd
 
 from ..walk import (G0, GPS, Accelerometer, Attitude, Gyroscope, Magnetometer, Metadata,
                     PhoneHeading, Pedometer, Repair, Walk)
+from . import _common
 from ._common import (LogFormatError, clean_times, collapse_repeats, drop_truncated_last_row,
-                      numeric, read_csv_text, require_columns)
+                      numeric, read_csv_streamed, read_csv_text, require_columns)
 
 INVALID = -9999.0
 REQUIRED = ["loggingTime", "accelerometerTimestamp_sinceReboot", "accelerometerAccelerationX",
             "accelerometerAccelerationY", "accelerometerAccelerationZ"]
 _UNIT = re.compile(r"\(.*\)$")
+#: Every column :func:`read_sensorlog` reads (names without units); a large log is parsed keeping
+#: only these (about 40 of v5's 82 columns), which halves the parse's memory.
+COLUMNS = frozenset(REQUIRED + [
+    "gyroTimestamp_sinceReboot", "gyroRotationX", "gyroRotationY", "gyroRotationZ",
+    "magnetometerTimestamp_sinceReboot", "magnetometerX", "magnetometerY", "magnetometerZ",
+    "locationHeadingTimestamp_since1970", "locationTrueHeading", "locationMagneticHeading",
+    "locationHeadingAccuracy", "locationHeadingX", "locationHeadingY", "locationHeadingZ",
+    "locationTimestamp_since1970", "locationLatitude", "locationLongitude", "locationAltitude",
+    "locationSpeed", "locationCourse", "locationHorizontalAccuracy", "locationVerticalAccuracy",
+    "motionTimestamp_sinceReboot", "motionYaw", "motionRoll", "motionPitch", "motionAttitudeReferenceFrame",
+    "pedometerNumberofSteps", "pedometerEndDate", "pedometerDistance", "deviceID"])
 
 
 def is_sensorlog_header(header: str) -> bool:
@@ -51,15 +64,9 @@ def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
         Read from here instead of ``path`` (a member of a zip).
     """
     label = f"{path}!{name}" if name else str(path)
-    if fileobj is not None:
-        raw = fileobj.read()
-    else:
-        with open(path, "rb") as f:
-            raw = f.read()
     repairs: list[Repair] = []
-    # a last line cut off mid-write (fewer fields than the header) is dropped and reported here
-    df = read_csv_text(label, raw, repairs, what="SensorLog CSV")
-    v5 = any(_UNIT.search(c) for c in df.columns)
+    df = _read_frame(label, path, fileobj, repairs)
+    v5 = any(_UNIT.search(c) for c in df.attrs.pop("all_columns", df.columns))
     df.columns = [_UNIT.sub("", c) for c in df.columns]
     require_columns(label, df, REQUIRED, "SensorLog")
     if df.empty:
@@ -176,10 +183,37 @@ def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
     return Walk(source=label, meta=meta, accel=accel, repairs=repairs, **walk_kw)
 
 
+def _read_frame(label, path, fileobj, repairs: list[Repair]) -> pd.DataFrame:
+    """The log as a frame; ``attrs["all_columns"]`` names every column when only the used were kept.
+
+    A large file (at least :data:`._common.STREAM_MIN_BYTES`) is parsed in chunks from disk keeping
+    only :data:`COLUMNS`; anything that path does not handle (a possibly cut-off last line, a
+    parse error, types only a whole-column parse settles) is read whole by :func:`read_csv_text`,
+    so bad input gets the same errors and repairs either way.
+    """
+    if fileobj is None and os.path.getsize(path) >= _common.STREAM_MIN_BYTES:
+        try:
+            got = read_csv_streamed(path, lambda c: _UNIT.sub("", c) in COLUMNS)
+        except Exception:  # noqa: BLE001 - the whole-file reader below reports it properly
+            got = None
+        if got is not None:
+            df, names = got
+            df.attrs["all_columns"] = names
+            return df
+    if fileobj is not None:
+        raw = fileobj.read()
+    else:
+        with open(path, "rb") as f:
+            raw = f.read()
+    # a last line cut off mid-write (fewer fields than the header) is dropped and reported here
+    return read_csv_text(label, raw, repairs, what="SensorLog CSV")
+
+
 def _logging_time_unix(label, df, col):
     """``loggingTime`` as UNIX seconds, and a note on how its time zone was known."""
     s = df["loggingTime"].astype(str)
-    has_zone = s.str.contains(r"[+-]\d\d:\d\d$|Z$", regex=True).iloc[0]
+    # only the first row's form decides (a log does not change zone notation mid-file)
+    has_zone = s.iloc[:1].str.contains(r"[+-]\d\d:\d\d$|Z$", regex=True).iloc[0]
     parsed = _to_datetime(label, s, has_zone, "loggingTime")
     bad = parsed.isna().to_numpy()
     if bad.all():

@@ -85,3 +85,33 @@ def test_file_without_final_newline_takes_the_whole_file_reader(tmp_path, monkey
     assert common.read_csv_streamed(p, lambda c: True) is None
     whole, chunked = load_both(monkeypatch, p)
     assert [r.kind for r in chunked.repairs] == ["truncated-last-line"] and whole.repairs == chunked.repairs
+
+
+@pytest.mark.parametrize("cut", [False, True])
+def test_zip_member_streamed_gives_the_same_walk(tmp_path, monkeypatch, cut):
+    import zipfile
+
+    import walktraj.ingest.sensorlog as sl
+
+    text = short_log(tmp_path, "v5", 5.0).read_text()
+    if cut:  # no final newline: the member is read again whole and the cut line repaired
+        text += text.rsplit("\n", 2)[-2][:300]
+    z = tmp_path / "log.zip"
+    with zipfile.ZipFile(z, "w", zipfile.ZIP_DEFLATED) as f:
+        f.writestr("SensorLog.csv", text)
+    whole = walktraj.load(z)
+    streamed = []
+    real = sl.read_csv_streamed
+
+    def spy(*a, **k):
+        streamed.append(real(*a, **k))
+        return streamed[-1]
+
+    monkeypatch.setattr(sl, "read_csv_streamed", spy)
+    monkeypatch.setattr(common, "STREAM_MIN_BYTES", 0)
+    monkeypatch.setattr(common, "STREAM_CHUNK_ROWS", 16)
+    w = walktraj.load(z)
+    assert len(streamed) == 1 and (streamed[0] is None) == cut
+    a, b = walk_arrays(whole), walk_arrays(w)
+    assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
+    assert whole.meta == w.meta and whole.repairs == w.repairs and len(w.repairs) == cut

@@ -20,7 +20,6 @@ what was expected; everything a reader changes is counted in ``walk.repairs``.
 """
 from __future__ import annotations
 
-import io
 import os
 import zipfile
 from pathlib import Path
@@ -129,6 +128,12 @@ def _load_file(p: Path, head: bytes) -> Walk:
     raise LogFormatError(p, f"unknown log format (first line {quote(line)}); {_supported()}", line=1)
 
 
+def _read_sensorlog_member(p: Path, name: str) -> Walk:
+    """A SensorLog CSV inside a zip, read from the member as it unzips (no copy of it in memory)."""
+    with zipfile.ZipFile(p) as z, z.open(name) as f:
+        return read_sensorlog(p, f, name=name)
+
+
 def _load_container(c: Container, p: Path) -> Walk:
     """A folder or zip: one per-sensor export, or one log file inside (or, for a folder, one zip).
 
@@ -175,7 +180,7 @@ def _load_container(c: Container, p: Path) -> Walk:
         line = _first_line(head)
         if is_sensorlog_header(line):
             if kind == "zip":
-                cands[n] = lambda m=n: read_sensorlog(p, io.BytesIO(c.read(m)), name=m)
+                cands[n] = lambda m=n: _read_sensorlog_member(p, m)
             else:
                 cands[n] = lambda m=n: read_sensorlog(p / m)
         elif is_qt_header(line):

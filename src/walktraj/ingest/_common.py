@@ -1,6 +1,7 @@
 """Shared helpers of the readers: clear errors, numeric checks, timestamp repairs."""
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
@@ -385,16 +386,19 @@ def read_csv_streamed(path, keep, *, sep: str = ",", chunk_rows: int | None = No
         reader), has no data row, or a kept column's type differs between chunks in a way only a
         whole-column parse settles.
     """
-    p = Path(path)
-    with open(p, "rb") as f:
-        f.seek(-1, 2)
-        if f.read(1) != b"\n":
-            return None
+    if hasattr(path, "read"):  # an open binary file (a zip member): its end is known once read
+        src = _LastByte(path)
+    else:
+        src = Path(path)
+        with open(src, "rb") as f:
+            f.seek(-1, 2)
+            if f.read(1) != b"\n":
+                return None
     parts: dict[str, list] = {}
     names = None
     kw = dict(sep=sep, skipinitialspace=True, low_memory=False, encoding="utf-8-sig",
               chunksize=chunk_rows or STREAM_CHUNK_ROWS)
-    with pd.read_csv(p, **kw) as reader:
+    with pd.read_csv(src, **kw) as reader:
         for ch in reader:
             if names is None:
                 names = [str(c) for c in ch.columns]
@@ -403,7 +407,7 @@ def read_csv_streamed(path, keep, *, sep: str = ",", chunk_rows: int | None = No
                 col = ch[c]  # a numpy column as its ndarray (a view), an extension one as its array
                 lst.append(col.to_numpy() if isinstance(col.dtype, np.dtype) else col.array)
             del ch
-    if names is None:
+    if names is None or (isinstance(src, _LastByte) and src.last != b"\n"):
         return None
     data = {}
     for c in list(parts):
@@ -412,6 +416,25 @@ def read_csv_streamed(path, keep, *, sep: str = ",", chunk_rows: int | None = No
             return None
         data[c] = arr
     return pd.DataFrame(data, copy=False), names
+
+
+class _LastByte(io.RawIOBase):
+    """A binary file read through, remembering its last byte (is the final line complete?)."""
+
+    def __init__(self, f):
+        self._f = f
+        self.last = b""
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, b) -> int:
+        data = self._f.read(len(b))
+        n = len(data)
+        b[:n] = data
+        if n:
+            self.last = data[-1:]
+        return n
 
 
 def _concat_chunks(arrs):

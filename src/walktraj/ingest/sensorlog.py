@@ -191,15 +191,24 @@ def _read_frame(label, path, fileobj, repairs: list[Repair]) -> pd.DataFrame:
     parse error, types only a whole-column parse settles) is read whole by :func:`read_csv_text`,
     so bad input gets the same errors and repairs either way.
     """
-    if fileobj is None and os.path.getsize(path) >= _common.STREAM_MIN_BYTES:
+    if fileobj is not None:
+        # a zip member: streamed when it is large and can be read again should that path fail
+        size = getattr(fileobj, "_orig_file_size", None)  # zipfile's uncompressed size
+        stream = fileobj.seekable() and (size is None or size >= _common.STREAM_MIN_BYTES)
+    else:
+        stream = os.path.getsize(path) >= _common.STREAM_MIN_BYTES
+    if stream:
         try:
-            got = read_csv_streamed(path, lambda c: _UNIT.sub("", c) in COLUMNS)
+            got = read_csv_streamed(fileobj if fileobj is not None else path,
+                                    lambda c: _UNIT.sub("", c) in COLUMNS)
         except Exception:  # noqa: BLE001 - the whole-file reader below reports it properly
             got = None
         if got is not None:
             df, names = got
             df.attrs["all_columns"] = names
             return df
+        if fileobj is not None:
+            fileobj.seek(0)
     if fileobj is not None:
         raw = fileobj.read()
     else:

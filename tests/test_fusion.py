@@ -133,6 +133,67 @@ def test_ekf_outage_error_is_far_below_gyro_only_dead_reckoning(ekf_run, walk):
     assert ekf_err < 0.3 * dr_err
 
 
+def test_rts_smoother_of_a_constant_is_the_mean_of_all_measurements():
+    # x_k = x (F = 1, no process noise), z_k = x + white noise: the filter's k-th state is the mean
+    # of the first k measurements, the smoothed one at every k the mean of all of them
+    rng = np.random.default_rng(3)
+    z = 2.0 + rng.normal(0, 1.0, 50)
+    n = np.arange(1, 51)
+    x_f = (np.cumsum(z) / n)[:, None]
+    P_f = (1.0 / n)[:, None, None]
+    x_p = np.r_[0.0, x_f[:-1, 0]][:, None]
+    P_p = np.r_[1e12, 1.0 / n[:-1]][:, None, None]
+    F = np.ones((50, 1, 1))
+    xs, Ps = fusion.rts_smooth(x_f, P_f, x_p, P_p, F)
+    assert np.allclose(xs[:, 0], z.mean(), atol=1e-9)
+    assert np.allclose(Ps[:, 0, 0], 1.0 / 50, rtol=1e-9)
+
+
+def test_smoothed_ekf_beats_gauss_markov_gps(walk):
+    # GPS whose error is first-order Gauss-Markov (tau 30 s, 4 m per axis), as a real receiver's
+    # drifts: the smoothed track's RMSE is well under the fixes', and under the forward filter's
+    from scipy.signal import lfilter
+
+    w = dict(walk)
+    rng = np.random.default_rng(11)
+    a = np.exp(-1.0 / 30.0)
+    gm = lfilter([np.sqrt(1 - a ** 2) * 4.0], [1.0, -a], rng.standard_normal((2, len(w["gt"]))), axis=1)
+    te, tn = _truth_at(walk, w["gt"])
+    w["ge"], w["gn"] = te + gm[0], tn + gm[1]
+    w["gacc"] = np.full(len(w["gt"]), 4.0 * fusion.ACC68_PER_SIGMA)
+    inp = fusion.ekf_inputs(sources(w))
+    sm, fw = fusion.ekf(inp, smooth=True), fusion.ekf(inp)
+    e, n = _truth_at(walk, sm.t)
+    rms = lambda x: float(np.sqrt(np.mean((x[:, 0] - e) ** 2 + (x[:, 1] - n) ** 2)))  # noqa: E731
+    gps_rms = float(np.sqrt(np.mean(gm[0] ** 2 + gm[1] ** 2)))
+    assert np.allclose(sm.x_filtered, fw.x)
+    assert rms(sm.x) < 0.6 * gps_rms
+    assert rms(sm.x) < rms(fw.x)
+
+
+@pytest.mark.parametrize("h0", [30.0, 200.0])
+def test_initial_heading_from_gps_recovers_the_start(h0):
+    # the dead-reckoned track (started at heading 0) rotated onto the first 40 m of fixes
+    w = synthetic_walk(seed=5, bias=0.0, h0_deg=h0)
+    src = sources(w)
+    h = fusion.initial_heading_from_gps(src.t_gyro, src.cum_h, src.steps.times_s, src.step_lengths_m,
+                                        w["gt"], w["ge"], w["gn"], w["gacc"])
+    assert h is not None
+    assert abs(angdiff(h[0], h0)) < 5.0
+    assert h[1] < 20.0
+
+
+def test_ekf_uses_the_gps_after_a_compass_start_120_degrees_off(walk):
+    # a compass-only start 120 degrees off (as on a log without a compass calibration) with a
+    # 20-degree stated spread: with the GPS-rotated start the filter rejects no fix
+    src = sources(walk, h0_err_deg=120.0)
+    bad = fusion.ekf(fusion.ekf_inputs(src))
+    h = fusion.initial_heading_from_gps(src.t_gyro, src.cum_h, src.steps.times_s, src.step_lengths_m,
+                                        walk["gt"], walk["ge"], walk["gn"], walk["gacc"])
+    good = fusion.ekf(fusion.ekf_inputs(replace(src, h0_deg=h[0], h0_sd_deg=h[1])))
+    assert bad.gps_rejected > good.gps_rejected == 0
+
+
 def test_resumed_ekf_equals_the_full_run(ekf_run):
     _, inp, full = ekf_run
     k = len(inp.t) // 2

@@ -98,6 +98,8 @@ def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=No
     cum = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(te), np.diff(tn)))])
     tracks = {"thesis": fusion.run_track(w, "thesis", sources=src).track,
               "ours": fusion.run_track(w, "ekf", sources=src).track}
+    # At the end of an outage only what was known then counts: the EKF's forward (causal) pass.
+    causal = dict(tracks, ours=fusion.run_track(w, "ekf", sources=src, smooth=False).track)
     ge, gn = plane.to_enu(w.gps.lat, w.gps.lon)
     for method, tr in tracks.items():
         err = np.hypot(tr.east_m - np.interp(tr.t, truth.t, te), tr.north_m - np.interp(tr.t, truth.t, tn))
@@ -124,7 +126,7 @@ def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=No
         t_end = float(after[0])
         walked = float(np.interp(t_end, truth.t, cum) - np.interp(a, truth.t, cum))
         xe, xn = np.interp(t_end, truth.t, te), np.interp(t_end, truth.t, tn)
-        for method, tr in tracks.items():
+        for method, tr in causal.items():
             # the track's last position before the first fix after the outage is used
             e, n = tr.at(t_end - 1e-3)
             add(method, "outage end error", 100.0 * np.hypot(e - xe, n - xn) / walked, "% of distance in outage")

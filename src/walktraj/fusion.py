@@ -363,6 +363,13 @@ class EKFNoise:
         Compass heading error (deg) in an undisturbed field: calibration residual plus hand sway.
     gps_floor_m : float
         Smallest per-axis GPS sigma (m) whatever the platform reports.
+    gps_tau_s : float
+        Correlation time (s) of the GPS position error, modelled as first-order Gauss-Markov with
+        the per-axis sigma of the reported accuracy: multipath and atmospheric errors of a
+        pedestrian receiver change over tens of seconds, not from fix to fix.
+    gps_white_frac : float
+        Share of a fix's error variance (the reported accuracy's) that is white (receiver noise,
+        independent from fix to fix); the rest is the correlated part.
     init_bias_rad_s, init_scale : float
         Initial spread of the bias (after the calibration log or stillness) and the step scale.
     """
@@ -375,6 +382,8 @@ class EKFNoise:
     pos_rw_m_sqrt_s: float = 0.05
     compass_deg: float = 12.0
     gps_floor_m: float = 1.5
+    gps_tau_s: float = 60.0
+    gps_white_frac: float = 0.25
     init_bias_rad_s: float = 0.003
     init_scale: float = 0.15
 
@@ -401,6 +410,9 @@ class EKFInputs:
         Initial heading and its spread.
     e0, n0 : float
         Initial position (m).
+    gps_white_sd : float
+        Per-axis sigma (m) of the white part of the GPS error, measured on the walk
+        (:func:`gps_white_sd`); NaN: ``EKFNoise.gps_white_frac`` of the reported variance.
     """
 
     t: np.ndarray
@@ -415,6 +427,7 @@ class EKFInputs:
     h0_sd_rad: float
     e0: float = 0.0
     n0: float = 0.0
+    gps_white_sd: float = float("nan")
 
 
 @dataclass
@@ -424,11 +437,14 @@ class EKFResult:
     Attributes
     ----------
     t : ndarray, shape (k,)
-    x : ndarray, shape (k, 5)
-        State after each event: east (m), north (m), heading (rad), gyro bias (rad/s), step scale.
-    P_diag : ndarray, shape (k, 5)
+    x : ndarray, shape (k, 7)
+        State after each event: east (m), north (m), heading (rad), gyro bias (rad/s), step scale,
+        GPS error east and north (m); smoothed when the run was (``smooth=True``).
+    P_diag : ndarray, shape (k, 7)
         Variances of the state.
     gps_used, gps_rejected, compass_used, compass_rejected : int
+    x_filtered : ndarray, shape (k, 7), or None
+        The forward (causal) states of a smoothed run.
     """
 
     t: np.ndarray
@@ -440,6 +456,7 @@ class EKFResult:
     compass_rejected: int
     P_last: np.ndarray | None = None
     P_all: np.ndarray | None = None
+    x_filtered: np.ndarray | None = None
 
     @property
     def heading_deg(self) -> np.ndarray:
@@ -449,8 +466,13 @@ class EKFResult:
         return Track(self.t, self.x[:, 0], self.x[:, 1], label, origin)
 
 
+#: Indices of the state: east, north (m), heading (rad), gyro bias (rad/s), step scale, GPS
+#: error east, north (m).
+NX = 7
+
+
 def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_stop: int | None = None,
-        x0=None, P0=None, keep_cov: bool = False) -> EKFResult:
+        x0=None, P0=None, keep_cov: bool = False, smooth: bool = False) -> EKFResult:
     """Run the EKF over events ``i_start..i_stop-1`` (a Python loop at event rate, small matrices).
 
     Parameters
@@ -460,11 +482,16 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
     i_start, i_stop : int
         Event range; with ``x0``/``P0`` the run resumes from a stored state (the filter is causal,
         so an outage evaluation only re-runs the outage itself).
-    x0 : ndarray, shape (5,), optional
-        State just before event ``i_start``; default from ``inp`` (h0, e0, n0, bias 0, scale 1).
-    P0 : ndarray, shape (5, 5), optional
+    x0 : ndarray, shape (7,), optional
+        State just before event ``i_start``; default from ``inp`` (h0, e0, n0, bias 0, scale 1,
+        GPS error 0).
+    P0 : ndarray, shape (7, 7), optional
     keep_cov : bool
         Keep the full covariance after every event (``P_all``), to resume from any event.
+    smooth : bool
+        Follow the forward pass with a Rauch-Tung-Striebel backward pass (:func:`rts_smooth`):
+        every state then uses all the fixes, past and future (offline processing). ``x_filtered``
+        keeps the forward (causal) states.
 
     Returns
     -------
@@ -472,26 +499,39 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
     """
     q = noise or EKFNoise()
     k_end = len(inp.t) if i_stop is None else i_stop
+    has_gps = np.isfinite(inp.gps_e).any()
+    sd_ok = inp.gps_sd[np.isfinite(inp.gps_sd)]
+    def split(sd):
+        """(correlated, white) per-axis sigmas (m) of a fix of reported per-axis sigma ``sd``."""
+        sd = max(sd, q.gps_floor_m)
+        w2 = min(inp.gps_white_sd ** 2, 0.99 * sd * sd) if np.isfinite(inp.gps_white_sd) else q.gps_white_frac * sd * sd
+        return np.sqrt(sd * sd - w2), np.sqrt(w2)
+
+    sig_g = split(float(np.median(sd_ok)) if len(sd_ok) else 10.0)[0]
     if x0 is None:
-        x = np.array([inp.e0, inp.n0, inp.h0_rad, 0.0, 1.0])
-        gps0 = np.nanmax(inp.gps_sd) if np.isfinite(inp.gps_sd).any() else 10.0
-        P = np.diag([gps0 ** 2 if np.isfinite(inp.gps_e).any() else 0.0,
-                     gps0 ** 2 if np.isfinite(inp.gps_e).any() else 0.0,
-                     inp.h0_sd_rad ** 2, q.init_bias_rad_s ** 2, q.init_scale ** 2])
+        x = np.array([inp.e0, inp.n0, inp.h0_rad, 0.0, 1.0, 0.0, 0.0])
+        gps0 = float(np.nanmax(inp.gps_sd)) if len(sd_ok) else 10.0
+        pp = gps0 ** 2 if has_gps else 0.0
+        P = np.diag([pp, pp, inp.h0_sd_rad ** 2, q.init_bias_rad_s ** 2, q.init_scale ** 2, sig_g ** 2, sig_g ** 2])
     else:
         x = np.array(x0, dtype=float)
         P = np.array(P0, dtype=float)
     n_out = max(k_end - i_start, 0)
-    X = np.empty((n_out, 5))
-    PD = np.empty((n_out, 5))
-    PA = np.empty((n_out, 5, 5)) if keep_cov else None
+    X = np.empty((n_out, NX))
+    PD = np.empty((n_out, NX))
+    PA = np.empty((n_out, NX, NX)) if keep_cov or smooth else None
+    XP = np.empty((n_out, NX)) if smooth else None
+    PP = np.empty((n_out, NX, NX)) if smooth else None
+    FF = np.empty((n_out, NX, NX)) if smooth else None
     used = rej = cused = crej = 0
     q_h = np.radians(q.heading_rw_deg_sqrt_s) ** 2
     q_b = q.bias_rw_rad_s_sqrt_s ** 2
     q_s = q.scale_rw_per_sqrt_s ** 2
     q_p = q.pos_rw_m_sqrt_s ** 2
     r_c = np.radians(q.compass_deg) ** 2
-    I5 = np.eye(5)
+    H_g = np.zeros((2, NX))
+    H_g[0, 0] = H_g[0, 5] = H_g[1, 1] = H_g[1, 6] = 1.0
+    I = np.eye(NX)
     t_prev = inp.t[i_start - 1] if i_start > 0 else inp.t[0]
     for k in range(i_start, k_end):
         dt = inp.t[k] - t_prev
@@ -499,12 +539,14 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
         d = inp.d_m[k]
         dh = inp.dh_rad[k]
         # --- predict
-        e, nn, h, b, s = x
+        e, nn, h, b, s, ge, gn = x
         dth = dh - b * dt
         hm = h + 0.5 * dth
         sh, ch = np.sin(hm), np.cos(hm)
-        x = np.array([e + s * d * sh, nn + s * d * ch, h + dth, b, s])
-        F = I5.copy()
+        # the GPS error decays towards zero with its correlation time (first-order Gauss-Markov)
+        phi = np.exp(-dt / q.gps_tau_s)
+        x = np.array([e + s * d * sh, nn + s * d * ch, h + dth, b, s, phi * ge, phi * gn])
+        F = I.copy()
         F[0, 2] = s * d * ch
         F[0, 3] = -0.5 * dt * s * d * ch
         F[0, 4] = d * sh
@@ -512,24 +554,35 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
         F[1, 3] = 0.5 * dt * s * d * sh
         F[1, 4] = d * ch
         F[2, 3] = -dt
+        F[5, 5] = F[6, 6] = phi
         var_d = (q.step_frac * d) ** 2
-        Q = np.zeros((5, 5))
+        Q = np.zeros((NX, NX))
         Q[0, 0] = var_d * sh * sh + q_p * dt
         Q[1, 1] = var_d * ch * ch + q_p * dt
         Q[0, 1] = Q[1, 0] = var_d * sh * ch
         Q[2, 2] = q_h * dt + (q.turn_scale_frac * dh) ** 2
         Q[3, 3] = q_b * dt
         Q[4, 4] = q_s * dt
+        Q[5, 5] = Q[6, 6] = sig_g ** 2 * (1.0 - phi * phi)
         P = F @ P @ F.T + Q
-        # --- GPS update
+        if smooth:
+            XP[k - i_start], PP[k - i_start], FF[k - i_start] = x, P, F
+        # --- GPS update: the fix is the position plus the correlated GPS error plus white noise
         if np.isfinite(inp.gps_e[k]) and not inp.gps_withheld[k]:
-            y = np.array([inp.gps_e[k] - x[0], inp.gps_n[k] - x[1]])
-            S = P[:2, :2] + np.eye(2) * max(inp.gps_sd[k], q.gps_floor_m) ** 2
+            # the correlated error's size follows the accuracy the receiver reports now
+            new_sig, w_k = split(inp.gps_sd[k])
+            if new_sig > sig_g:  # a worse fix: the error may already be that large
+                P[5, 5] += new_sig ** 2 - sig_g ** 2
+                P[6, 6] += new_sig ** 2 - sig_g ** 2
+            sig_g = new_sig
+            y = np.array([inp.gps_e[k] - x[0] - x[5], inp.gps_n[k] - x[1] - x[6]])
+            PH = P @ H_g.T
+            S = H_g @ PH + np.eye(2) * w_k ** 2
             Si = np.linalg.inv(S)
             if y @ Si @ y <= GATE_GPS:
-                K = P[:, :2] @ Si
+                K = PH @ Si
                 x = x + K @ y
-                P = (I5 - K[:, :2] @ np.eye(2, 5)) @ P
+                P = (I - K @ H_g) @ P
                 used += 1
             else:
                 rej += 1
@@ -547,9 +600,37 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
         P = 0.5 * (P + P.T)
         X[k - i_start] = x
         PD[k - i_start] = np.diag(P)
-        if keep_cov:
+        if PA is not None:
             PA[k - i_start] = P
-    return EKFResult(inp.t[i_start:k_end], X, PD, used, rej, cused, crej, P, PA)
+    res = EKFResult(inp.t[i_start:k_end], X, PD, used, rej, cused, crej, P, PA if keep_cov else None)
+    if smooth and n_out > 1:
+        xs, Ps = rts_smooth(X, PA, XP, PP, FF)
+        res = replace(res, x=xs, P_diag=np.diagonal(Ps, axis1=1, axis2=2).copy(), x_filtered=X)
+    return res
+
+
+def rts_smooth(x_f, P_f, x_p, P_p, F):
+    """Rauch-Tung-Striebel backward pass over stored forward-filter states (a loop at event rate).
+
+    With ``x_f[k], P_f[k]`` the filtered state and covariance after event k, ``x_p[k], P_p[k]`` the
+    prediction before its measurements and ``F[k]`` the Jacobian of the prediction into event k::
+
+        C_k = P_f[k] F[k+1]^T P_p[k+1]^-1
+        x_s[k] = x_f[k] + C_k (x_s[k+1] - x_p[k+1])
+        P_s[k] = P_f[k] + C_k (P_s[k+1] - P_p[k+1]) C_k^T
+
+    Returns
+    -------
+    x_s : ndarray, shape (k, 7)
+    P_s : ndarray, shape (k, 7, 7)
+    """
+    xs = np.array(x_f, dtype=float)
+    Ps = np.array(P_f, dtype=float)
+    for k in range(len(xs) - 2, -1, -1):
+        C = np.linalg.solve(P_p[k + 1].T, (P_f[k] @ F[k + 1].T).T).T
+        xs[k] = x_f[k] + C @ (xs[k + 1] - x_p[k + 1])
+        Ps[k] = P_f[k] + C @ (Ps[k + 1] - P_p[k + 1]) @ C.T
+    return xs, Ps
 
 
 # --------------------------------------------------------------------------------------------
@@ -651,6 +732,57 @@ def initial_heading(walk, compass=None) -> tuple[float, float, str]:
         if ok.any():
             return float(gps.course_deg[np.flatnonzero(ok)[0]]), 30.0, "first GPS course while moving"
     return 0.0, 180.0, "unknown: 0 with a 180-degree spread"
+
+
+#: The initial heading from GPS uses the good fixes until the dead-reckoned path is this long (m)
+#: or this much time (s) has passed since the first step, whichever comes first.
+H0_GPS_PATH_M = 40.0
+H0_GPS_TIME_S = 60.0
+
+
+def initial_heading_from_gps(t_gyro, cum_h, step_times_s, step_lengths_m, gps_t, gps_e, gps_n, gps_acc,
+                             max_acc_m: float = 10.0):
+    """Initial heading (degrees), its spread (degrees) from the first good GPS fixes, or None.
+
+    The gyro-only dead-reckoned track started at heading 0 (steps along ``cum_h``) is rotated onto
+    the good fixes (horizontal accuracy at most ``max_acc_m``) of the first :data:`H0_GPS_PATH_M`
+    metres or :data:`H0_GPS_TIME_S` seconds of walking: the least-squares rotation of the centred
+    point sets (2-D Procrustes), ``theta = atan2(sum(g_e n_p - g_n e_p), sum(g_e e_p + g_n n_p))``.
+    Turns inside the window do not matter (the gyro has them), and a compass that is far off at
+    the start (uncalibrated, disturbed) does not enter. Spread: the fixes' per-axis sigma over the
+    RMS radius of the dead-reckoned points (the fixes' errors are correlated, so no 1/sqrt(n));
+    None when that is above 20 degrees (too short a path for the GPS error).
+
+    Parameters
+    ----------
+    t_gyro, cum_h : ndarray
+        Gyro times (s) and the clockwise heading change from the first of them (rad).
+    step_times_s, step_lengths_m : ndarray
+    gps_t, gps_e, gps_n, gps_acc : ndarray
+        Fixes (s, m, m, m of horizontal accuracy).
+    """
+    ts = np.asarray(step_times_s, dtype=float)
+    gt = np.asarray(gps_t, dtype=float)
+    if len(ts) < 10 or len(gt) < 5:
+        return None
+    D = step_distance_at(t_gyro, ts, step_lengths_m)
+    dD = np.r_[0.0, np.diff(D)]
+    pe, pn = np.cumsum(dD * np.sin(cum_h)), np.cumsum(dD * np.cos(cum_h))
+    t_end = min(float(np.interp(H0_GPS_PATH_M, D, t_gyro)) if D[-1] > H0_GPS_PATH_M else float(t_gyro[-1]),
+                float(ts[0]) + H0_GPS_TIME_S)
+    acc = np.asarray(gps_acc, dtype=float)
+    sel = (gt >= ts[0] - 1.0) & (gt <= t_end) & np.isfinite(acc) & (acc <= max_acc_m)
+    if sel.sum() < 5:
+        return None
+    xe, xn = np.interp(gt[sel], t_gyro, pe), np.interp(gt[sel], t_gyro, pn)
+    ge, gn = np.asarray(gps_e, dtype=float)[sel], np.asarray(gps_n, dtype=float)[sel]
+    xe, xn, ge, gn = xe - xe.mean(), xn - xn.mean(), ge - ge.mean(), gn - gn.mean()
+    theta = np.arctan2(np.sum(ge * xn - gn * xe), np.sum(ge * xe + gn * xn))
+    radius = float(np.sqrt(np.mean(xe ** 2 + xn ** 2)))
+    sd = np.degrees(float(np.median(acc[sel])) / ACC68_PER_SIGMA / max(radius, 1e-9))
+    if sd > 20.0:
+        return None
+    return float(wrap360(np.degrees(theta))), float(max(sd, 2.0))
 
 
 def good_gps(walk, max_median_acc_m: float = 10.0, min_fixes: int = 60, min_rate_hz: float = 0.5) -> bool:
@@ -760,6 +892,11 @@ def prepare(walk, gyro_calibration=None, compass_calibration=None) -> WalkSource
     else:
         notes.append("no magnetometer: no compass updates")
     h0, h0sd, h0src = initial_heading(walk, comp)
+    # With good GPS at the start, the heading comes from the GPS track itself (robust to a compass
+    # that is far off at the start); the compass one is the fallback.
+    hg = initial_heading_from_gps(tg, cum, res.times_s, lengths, gt, ge, gn, gacc) if res.count else None
+    if hg is not None:
+        h0, h0sd, h0src = hg[0], hg[1], "dead-reckoned track rotated onto the first good GPS fixes"
     return WalkSources(walk, plane, gt, ge, gn, gacc, res, lengths, tres, tg, rate, cum, bias, bias_src,
                        comp, tcomp, h0, h0sd, h0src, gyro_calibration, notes)
 
@@ -817,8 +954,49 @@ def ekf_inputs(src: WalkSources, gps_keep=None, compass_rate_hz: float = 1.0) ->
     cr[isc] = c_rad[ref[kind == 2]]
     # start where the first kept GPS fix is, if there is one at the very start, else at (0, 0)
     e0 = n0 = 0.0
-    return EKFInputs(t_ev, np.r_[0.0, np.diff(D)], np.r_[0.0, np.diff(H)], ge, gn, gsd, wh, cr,
-                     float(np.radians(src.h0_deg)), float(np.radians(src.h0_sd_deg)), e0, n0)
+    d_ev, dh_ev = np.r_[0.0, np.diff(D)], np.r_[0.0, np.diff(H)]
+    kept = np.isfinite(ge) & ~wh
+    white = gps_white_sd(t_ev[kept], ge[kept], gn[kept], *_dead_reckon_events(d_ev, dh_ev, np.radians(src.h0_deg), kept))
+    return EKFInputs(t_ev, d_ev, dh_ev, ge, gn, gsd, wh, cr,
+                     float(np.radians(src.h0_deg)), float(np.radians(src.h0_sd_deg)), e0, n0, white)
+
+
+def _dead_reckon_events(d_m, dh_rad, h0_rad, sel):
+    """Gyro dead reckoning (east, north m) over the event grid, at the events ``sel``."""
+    h = h0_rad + np.cumsum(dh_rad)
+    hm = h - 0.5 * dh_rad
+    return np.cumsum(d_m * np.sin(hm))[sel], np.cumsum(d_m * np.cos(hm))[sel]
+
+
+#: Consecutive fixes at most this far apart (s) measure the white part of the GPS error.
+WHITE_PAIR_S = 1.5
+
+
+def gps_white_sd(t_s, gps_e, gps_n, dr_e, dr_n) -> float:
+    """Per-axis sigma (m) of the white part of a walk's GPS error, from its fix-to-fix jumps.
+
+    Between consecutive fixes (at most :data:`WHITE_PAIR_S` apart) the correlated part of the error
+    and the dead reckoning's own drift hardly change, so the fix-minus-dead-reckoning difference
+    changes by the white part alone, twice over: ``sigma_w^2 = var(diff(gps - dr)) / 2``, the
+    variance taken robustly (1.4826 x the median absolute deviation, per axis, averaged). NaN with
+    fewer than 10 pairs.
+
+    Parameters
+    ----------
+    t_s, gps_e, gps_n, dr_e, dr_n : ndarray
+        Fix times (s), fixes and dead-reckoned positions there (m).
+    """
+    t = np.asarray(t_s, dtype=float)
+    if len(t) < 11:
+        return float("nan")
+    ok = np.diff(t) <= WHITE_PAIR_S
+    if ok.sum() < 10:
+        return float("nan")
+    var = []
+    for g, d in ((gps_e, dr_e), (gps_n, dr_n)):
+        j = np.diff(np.asarray(g, dtype=float) - np.asarray(d, dtype=float))[ok]
+        var.append((1.4826 * np.median(np.abs(j - np.median(j)))) ** 2)
+    return float(np.sqrt(np.mean(var) / 2.0))
 
 
 # --------------------------------------------------------------------------------------------
@@ -946,9 +1124,9 @@ def run_thesis(src: WalkSources, config: ThesisConfig = THESIS_FINAL, gps_keep=N
     return r
 
 
-def run_ekf(src: WalkSources, gps_keep=None, noise: EKFNoise | None = None) -> EKFResult:
-    """:func:`ekf` on a prepared walk."""
-    return ekf(ekf_inputs(src, gps_keep), noise)
+def run_ekf(src: WalkSources, gps_keep=None, noise: EKFNoise | None = None, smooth: bool = False) -> EKFResult:
+    """:func:`ekf` on a prepared walk (``smooth=True``: with the RTS backward pass)."""
+    return ekf(ekf_inputs(src, gps_keep), noise, smooth=smooth)
 
 
 # --------------------------------------------------------------------------------------------
@@ -982,7 +1160,7 @@ class TrackResult:
 
 
 def run_track(walk, method: str = "ekf", gyro_calibration=None, compass_calibration=None,
-              gps_outages=(), sources: WalkSources | None = None) -> TrackResult:
+              gps_outages=(), sources: WalkSources | None = None, smooth: bool = True) -> TrackResult:
     """A walk's track by ``method``: "pdr" (gyro dead reckoning), "thesis" (the thesis' final run:
     GPS speed, phone heading, 0.8/0.8, smoothed as its program did but without the circular wrap
     of its filter) or "ekf".
@@ -997,6 +1175,10 @@ def run_track(walk, method: str = "ekf", gyro_calibration=None, compass_calibrat
         GPS fixes in these spans (s from the log's first sample) are withheld.
     sources : WalkSources, optional
         Already prepared sources (:func:`prepare`), to save recomputing them.
+    smooth : bool
+        "ekf": the forward filter followed by the RTS smoother (a log is processed after the walk,
+        so every position may use the fixes after it); False: the forward filter alone (causal:
+        what a phone would know at that moment, for outage evaluations).
 
     Returns
     -------
@@ -1023,10 +1205,10 @@ def run_track(walk, method: str = "ekf", gyro_calibration=None, compass_calibrat
         details.update(heading_updates=int(len(r.heading_updates)), position_updates=int(len(r.position_updates)),
                        thesis_notes=r.params["notes"], config=r.params["config"])
     else:
-        r = run_ekf(src, keep)
-        tr = r.track("EKF", origin)
+        r = run_ekf(src, keep, smooth=smooth)
+        tr = r.track("EKF" if smooth else "EKF (forward)", origin)
         details.update(gps_used=r.gps_used, gps_rejected=r.gps_rejected, compass_used=r.compass_used,
-                       compass_rejected=r.compass_rejected,
+                       compass_rejected=r.compass_rejected, smoothed=bool(smooth),
                        final_gyro_bias_rad_s=float(r.x[-1, 3]) if len(r.x) else None,
                        final_step_scale=float(r.x[-1, 4]) if len(r.x) else None)
     lat = lon = None
@@ -1116,7 +1298,10 @@ def outage_evaluation(src: WalkSources, durations=OUTAGE_DURATIONS_S, spacing_s:
             wh = inp.gps_withheld | (is_fix & (inp.t > a) & (inp.t <= b))
             r = ekf(replace(inp, gps_withheld=wh), noise, i_start=ia + 1, i_stop=ie + 1,
                     x0=full.x[ia], P0=full.P_all[ia])
-            rows.append(base | dict(method="EKF", error_m=float(np.hypot(r.x[-1, 0] - ge[j], r.x[-1, 1] - gn[j]))))
+            # Against a withheld fix the EKF is scored on the fix it predicts (position plus its
+            # estimate of the fix's correlated error); against the truth on its position.
+            pe, pn = (r.x[-1, 0], r.x[-1, 1]) if truth is not None else (r.x[-1, 0] + r.x[-1, 5], r.x[-1, 1] + r.x[-1, 6])
+            rows.append(base | dict(method="EKF", error_m=float(np.hypot(pe - ge[j], pn - gn[j]))))
     return pd.DataFrame(rows, columns=["walk", "duration_s", "start_s", "t_eval_s", "method", "error_m"])
 
 

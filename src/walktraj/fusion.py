@@ -13,19 +13,23 @@ written as :func:`scipy.signal.lfilter` over the update samples, no per-sample l
 averaged raw degrees; with ``wrap=True`` the compass-minus-prediction difference is unwrapped first,
 which is the same as averaging on the circle while the correction stays below 180 degrees.
 
-The EKF (:func:`ekf`) has the state ``[east_m, north_m, heading_rad, gyro_bias_rad_s, step_scale]``.
-It is driven per event (every step, GPS fix and 1 Hz compass sample), not per gyro sample: between
-events the gyro's heading change and the steps' distance are integrated vectorised beforehand
-(:func:`ekf_inputs`). Prediction over an event interval with distance ``d``, gyro heading change
-``dh`` and duration ``dt``::
+The EKF (:func:`ekf`) has the state ``[east_m, north_m, heading_rad, gyro_bias_rad_s, step_scale,
+gps_err_east_m, gps_err_north_m]``. It is driven per event (every step, GPS fix and 1 Hz compass
+sample), not per gyro sample: between events the gyro's heading change and the steps' distance are
+integrated vectorised beforehand (:func:`ekf_inputs`). Prediction over an event interval with distance
+``d``, gyro heading change ``dh`` and duration ``dt``::
 
     h' = h + dh - b dt,     hm = h + (dh - b dt) / 2
     e' = e + s d sin(hm),   n' = n + s d cos(hm),   b' = b,   s' = s
+    g' = phi g,             phi = exp(-dt / tau)
 
-Measurements: a GPS fix ``(e, n)`` with per-axis standard deviation ``h_acc / 1.515`` (the
-platform's horizontal accuracy read as the radius of a 68 % circle of a circular Gaussian), and the
-compass heading where Chapter 3 does not flag the field as disturbed, both gated by a chi-square
-test (99.9 %).
+The GPS error ``g`` is first-order Gauss-Markov (correlation time ``EKFNoise.gps_tau_s``). A fix
+measures ``(e + g_e, n + g_n)`` plus white noise; its per-axis standard deviation ``h_acc / 1.515``
+(the platform's horizontal accuracy read as the radius of a 68 % circle of a circular Gaussian) is split
+into the white part measured on the walk (:func:`gps_white_sd`) and the correlated rest. The compass
+heading updates ``h`` where Chapter 3 does not flag the field as disturbed; both are gated by a
+chi-square test (99.9 %). ``ekf(..., smooth=True)`` adds a Rauch-Tung-Striebel backward pass
+(:func:`rts_smooth`) for offline tracks; outage evaluations use the forward (causal) filter only.
 """
 from __future__ import annotations
 

@@ -66,6 +66,7 @@ def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
     label = f"{path}!{name}" if name else str(path)
     repairs: list[Repair] = []
     df = _read_frame(label, path, fileobj, repairs)
+    streamed = "all_columns" in df.attrs
     v5 = any(_UNIT.search(c) for c in df.attrs.pop("all_columns", df.columns))
     df.columns = [_UNIT.sub("", c) for c in df.columns]
     require_columns(label, df, REQUIRED, "SensorLog")
@@ -78,12 +79,20 @@ def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
         v[v == INVALID] = np.nan
         return v
 
+    def release(*prefixes):
+        # a streamed frame holds one block per column: dropping the columns a stream has been
+        # built from frees them as the reader goes (a whole-file frame would be copied instead)
+        if streamed:
+            for c in [c for c in df.columns if c.startswith(prefixes)]:
+                del df[c]
+
     def has(c):
         return c in df.columns and df[c].notna().any()
 
     # --- one clock for all streams ---------------------------------------------------------
     t_acc_raw = col("accelerometerTimestamp_sinceReboot")
     logging_unix, tz_note = _logging_time_unix(label, df, col)
+    release("loggingTime")
     offset = float(np.nanmedian(logging_unix - t_acc_raw))  # UNIX = sinceReboot + offset
     spread = float(np.nanpercentile(logging_unix - t_acc_raw, 75) - np.nanpercentile(logging_unix - t_acc_raw, 25))
     keep = clean_times(t_acc_raw, "accel", repairs, label)
@@ -101,12 +110,16 @@ def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
                           source="accelerometerAccelerationX/Y/Z (g, iOS sign) -> m/s^2 specific force")
     walk_kw = {}
 
+    del acc_g
+    release("accelerometer")
+
     if has("gyroTimestamp_sinceReboot"):
         t = col("gyroTimestamp_sinceReboot")
         k = clean_times(t, "gyro", repairs)
         w = np.column_stack([col(f"gyroRotation{a}") for a in "XYZ"])
         walk_kw["gyro"] = Gyroscope(from_reboot(t[k]), w[k], source="gyroRotationX/Y/Z")
 
+    release("gyro")
     if has("magnetometerTimestamp_sinceReboot"):
         t = col("magnetometerTimestamp_sinceReboot")
         k = clean_times(t, "mag", repairs)
@@ -114,6 +127,7 @@ def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
         walk_kw["mag"] = Magnetometer(from_reboot(t[k]), m[k], calibrated=False,
                                       source="magnetometerX/Y/Z (raw CMMagnetometer)")
 
+    release("magnetometer")
     if has("locationHeadingTimestamp_since1970"):
         t = col("locationHeadingTimestamp_since1970")
         k = collapse_repeats(t)
@@ -134,6 +148,7 @@ def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
                                           source="locationHeadingX/Y/Z (CLHeading field, calibrated by iOS; "
                                                  "one per heading update)")
 
+    release("locationHeading", "locationTrueHeading", "locationMagneticHeading")
     if has("locationTimestamp_since1970") and has("locationLatitude"):
         t = col("locationTimestamp_since1970")
         k = collapse_repeats(t)
@@ -155,6 +170,7 @@ def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
                              gcol("locationSpeed", True), gcol("locationCourse", True),
                              gcol("locationHorizontalAccuracy", True), gcol("locationVerticalAccuracy", True))
 
+    release("location")
     if has("motionTimestamp_sinceReboot") and has("motionYaw"):
         t = col("motionTimestamp_sinceReboot")
         k = clean_times(t, "attitude", repairs)
@@ -163,6 +179,7 @@ def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
                                        source="motionRoll/Pitch/Yaw (CoreMotion, rad; reference frame "
                                               f"{df['motionAttitudeReferenceFrame'].dropna().iloc[0] if 'motionAttitudeReferenceFrame' in df and df['motionAttitudeReferenceFrame'].notna().any() else 'unknown'})")
 
+    release("motion")
     if has("pedometerNumberofSteps") and has("pedometerEndDate"):
         end = _to_datetime(label, df["pedometerEndDate"], True, "pedometerEndDate")
         t_end = (end - pd.Timestamp(0, tz="UTC")).dt.total_seconds().to_numpy()
@@ -170,6 +187,7 @@ def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
         dist = col("pedometerDistance")[k] if "pedometerDistance" in df else np.full(len(k), np.nan)
         walk_kw["pedometer"] = Pedometer(from_unix(t_end[k]), col("pedometerNumberofSteps")[k], dist)
 
+    release("pedometer")
     device = str(df["deviceID"].dropna().iloc[0]) if "deviceID" in df and df["deviceID"].notna().any() else ""
     meta = Metadata(
         format="sensorlog-v5" if v5 else "sensorlog-2015", app="SensorLog",

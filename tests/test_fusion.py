@@ -194,6 +194,16 @@ def test_ekf_uses_the_gps_after_a_compass_start_120_degrees_off(walk):
     assert bad.gps_rejected > good.gps_rejected == 0
 
 
+def test_ekf_learns_a_constant_compass_offset(walk):
+    # the phone's top 8 degrees right of the walking direction: the GPS track tells the two apart
+    w = dict(walk)
+    w["comp"] = wrap360(walk["comp"] + 8.0)
+    r = fusion.ekf(fusion.ekf_inputs(sources(w)))
+    assert np.isclose(np.degrees(r.x[-1, 7]), 8.0, atol=2.0)
+    true = np.degrees(np.interp(r.t, walk["tg"], walk["true_h"]))
+    assert np.median(np.abs(angdiff(r.heading_deg, true))[r.t > 60]) < 3.0
+
+
 def test_resumed_ekf_equals_the_full_run(ekf_run):
     _, inp, full = ekf_run
     k = len(inp.t) // 2

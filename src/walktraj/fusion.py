@@ -14,20 +14,21 @@ averaged raw degrees; with ``wrap=True`` the compass-minus-prediction difference
 which is the same as averaging on the circle while the correction stays below 180 degrees.
 
 The EKF (:func:`ekf`) has the state ``[east_m, north_m, heading_rad, gyro_bias_rad_s, step_scale,
-gps_err_east_m, gps_err_north_m]``. It is driven per event (every step, GPS fix and 1 Hz compass
+gps_err_east_m, gps_err_north_m, compass_offset_rad]``. It is driven per event (every step, GPS fix and 1 Hz compass
 sample), not per gyro sample: between events the gyro's heading change and the steps' distance are
 integrated vectorised beforehand (:func:`ekf_inputs`). Prediction over an event interval with distance
 ``d``, gyro heading change ``dh`` and duration ``dt``::
 
     h' = h + dh - b dt,     hm = h + (dh - b dt) / 2
     e' = e + s d sin(hm),   n' = n + s d cos(hm),   b' = b,   s' = s
-    g' = phi g,             phi = exp(-dt / tau)
+    g' = phi g,             phi = exp(-dt / tau),   c' = c
 
 The GPS error ``g`` is first-order Gauss-Markov (correlation time ``EKFNoise.gps_tau_s``). A fix
 measures ``(e + g_e, n + g_n)`` plus white noise; its per-axis standard deviation ``h_acc / 1.515``
 (the platform's horizontal accuracy read as the radius of a 68 % circle of a circular Gaussian) is split
 into the white part measured on the walk (:func:`gps_white_sd`) and the correlated rest. The compass
-heading updates ``h`` where Chapter 3 does not flag the field as disturbed; both are gated by a
+heading measures ``h + c`` (``c``: the offset of the phone's top from the walking direction, a slow
+random walk) where Chapter 3 does not flag the field as disturbed; both are gated by a
 chi-square test (99.9 %). ``ekf(..., smooth=True)`` adds a Rauch-Tung-Striebel backward pass
 (:func:`rts_smooth`) for offline tracks; outage evaluations use the forward (causal) filter only.
 """
@@ -365,6 +366,10 @@ class EKFNoise:
         Unmodelled motion (m/sqrt(s)), e.g. side steps.
     compass_deg : float
         Compass heading error (deg) in an undisturbed field: calibration residual plus hand sway.
+    compass_offset_deg, compass_offset_rw_deg_sqrt_s : float
+        Initial spread (deg) and random walk (deg/sqrt(s)) of the compass offset: the phone's top
+        points a few degrees off the walking direction in the hand, and the calibration leaves a
+        residual; both change slowly.
     gps_floor_m : float
         Smallest per-axis GPS sigma (m) whatever the platform reports.
     gps_tau_s : float
@@ -385,6 +390,8 @@ class EKFNoise:
     scale_rw_per_sqrt_s: float = 0.002
     pos_rw_m_sqrt_s: float = 0.05
     compass_deg: float = 12.0
+    compass_offset_deg: float = 10.0
+    compass_offset_rw_deg_sqrt_s: float = 0.1
     gps_floor_m: float = 1.5
     gps_tau_s: float = 60.0
     gps_white_frac: float = 0.25
@@ -441,13 +448,14 @@ class EKFResult:
     Attributes
     ----------
     t : ndarray, shape (k,)
-    x : ndarray, shape (k, 7)
+    x : ndarray, shape (k, 8)
         State after each event: east (m), north (m), heading (rad), gyro bias (rad/s), step scale,
-        GPS error east and north (m); smoothed when the run was (``smooth=True``).
-    P_diag : ndarray, shape (k, 7)
+        GPS error east and north (m), compass offset (rad); smoothed when the run was
+        (``smooth=True``).
+    P_diag : ndarray, shape (k, 8)
         Variances of the state.
     gps_used, gps_rejected, compass_used, compass_rejected : int
-    x_filtered : ndarray, shape (k, 7), or None
+    x_filtered : ndarray, shape (k, 8), or None
         The forward (causal) states of a smoothed run.
     """
 
@@ -471,8 +479,8 @@ class EKFResult:
 
 
 #: Indices of the state: east, north (m), heading (rad), gyro bias (rad/s), step scale, GPS
-#: error east, north (m).
-NX = 7
+#: error east, north (m), compass offset (rad).
+NX = 8
 
 
 def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_stop: int | None = None,
@@ -486,10 +494,10 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
     i_start, i_stop : int
         Event range; with ``x0``/``P0`` the run resumes from a stored state (the filter is causal,
         so an outage evaluation only re-runs the outage itself).
-    x0 : ndarray, shape (7,), optional
+    x0 : ndarray, shape (8,), optional
         State just before event ``i_start``; default from ``inp`` (h0, e0, n0, bias 0, scale 1,
-        GPS error 0).
-    P0 : ndarray, shape (7, 7), optional
+        GPS error 0, compass offset 0).
+    P0 : ndarray, shape (8, 8), optional
     keep_cov : bool
         Keep the full covariance after every event (``P_all``), to resume from any event.
     smooth : bool
@@ -513,10 +521,11 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
 
     sig_g = split(float(np.median(sd_ok)) if len(sd_ok) else 10.0)[0]
     if x0 is None:
-        x = np.array([inp.e0, inp.n0, inp.h0_rad, 0.0, 1.0, 0.0, 0.0])
+        x = np.array([inp.e0, inp.n0, inp.h0_rad, 0.0, 1.0, 0.0, 0.0, 0.0])
         gps0 = float(np.nanmax(inp.gps_sd)) if len(sd_ok) else 10.0
         pp = gps0 ** 2 if has_gps else 0.0
-        P = np.diag([pp, pp, inp.h0_sd_rad ** 2, q.init_bias_rad_s ** 2, q.init_scale ** 2, sig_g ** 2, sig_g ** 2])
+        P = np.diag([pp, pp, inp.h0_sd_rad ** 2, q.init_bias_rad_s ** 2, q.init_scale ** 2, sig_g ** 2, sig_g ** 2,
+                     np.radians(q.compass_offset_deg) ** 2])
     else:
         x = np.array(x0, dtype=float)
         P = np.array(P0, dtype=float)
@@ -533,6 +542,9 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
     q_s = q.scale_rw_per_sqrt_s ** 2
     q_p = q.pos_rw_m_sqrt_s ** 2
     r_c = np.radians(q.compass_deg) ** 2
+    q_c = np.radians(q.compass_offset_rw_deg_sqrt_s) ** 2
+    H_c = np.zeros(NX)
+    H_c[2] = H_c[7] = 1.0
     H_g = np.zeros((2, NX))
     H_g[0, 0] = H_g[0, 5] = H_g[1, 1] = H_g[1, 6] = 1.0
     I = np.eye(NX)
@@ -543,13 +555,13 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
         d = inp.d_m[k]
         dh = inp.dh_rad[k]
         # --- predict
-        e, nn, h, b, s, ge, gn = x
+        e, nn, h, b, s, ge, gn, co = x
         dth = dh - b * dt
         hm = h + 0.5 * dth
         sh, ch = np.sin(hm), np.cos(hm)
         # the GPS error decays towards zero with its correlation time (first-order Gauss-Markov)
         phi = np.exp(-dt / q.gps_tau_s)
-        x = np.array([e + s * d * sh, nn + s * d * ch, h + dth, b, s, phi * ge, phi * gn])
+        x = np.array([e + s * d * sh, nn + s * d * ch, h + dth, b, s, phi * ge, phi * gn, co])
         F = I.copy()
         F[0, 2] = s * d * ch
         F[0, 3] = -0.5 * dt * s * d * ch
@@ -568,6 +580,7 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
         Q[3, 3] = q_b * dt
         Q[4, 4] = q_s * dt
         Q[5, 5] = Q[6, 6] = sig_g ** 2 * (1.0 - phi * phi)
+        Q[7, 7] = q_c * dt
         P = F @ P @ F.T + Q
         if smooth:
             XP[k - i_start], PP[k - i_start], FF[k - i_start] = x, P, F
@@ -592,12 +605,14 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
                 rej += 1
         # --- compass update
         if np.isfinite(inp.compass_rad[k]):
-            y = float(wrap180(np.degrees(inp.compass_rad[k] - x[2])) * np.pi / 180.0)
-            S = P[2, 2] + r_c
+            # the compass reads the phone's top: the walking heading plus the hand's offset
+            y = float(wrap180(np.degrees(inp.compass_rad[k] - x[2] - x[7])) * np.pi / 180.0)
+            PH = P @ H_c
+            S = H_c @ PH + r_c
             if y * y / S <= GATE_COMPASS:
-                K = P[:, 2] / S
+                K = PH / S
                 x = x + K * y
-                P = P - np.outer(K, P[2, :])
+                P = P - np.outer(K, PH)
                 cused += 1
             else:
                 crej += 1
@@ -625,8 +640,8 @@ def rts_smooth(x_f, P_f, x_p, P_p, F):
 
     Returns
     -------
-    x_s : ndarray, shape (k, 7)
-    P_s : ndarray, shape (k, 7, 7)
+    x_s : ndarray, shape (k, n)
+    P_s : ndarray, shape (k, n, n)
     """
     xs = np.array(x_f, dtype=float)
     Ps = np.array(P_f, dtype=float)

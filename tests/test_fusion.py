@@ -479,3 +479,18 @@ def test_run_track_on_a_simulated_log_against_its_truth():
         err[m] = np.median(np.hypot(e - te, n - tn))
     assert err["ekf"] < 5.0
     assert err["ekf"] < err["pdr"]
+
+
+def test_prepare_without_the_thesis_sources_gives_the_same_ekf_track():
+    from walktraj import simulate
+
+    cfg = simulate.suite(n=2, duration_s=80)[1]
+    sim = simulate.simulate_walk(cfg)
+    walk = sim.walk()
+    gcal = simulate.simulate_calibration(cfg, "gyro_calibration").walk()
+    ccal = simulate.simulate_calibration(cfg, "compass_calibration").walk()
+    full, lean = fusion.prepare(walk, gcal, ccal), fusion.prepare(walk, gcal, ccal, thesis=False)
+    assert full.thesis_compass is not None and lean.thesis_compass is None and lean.thesis_steps is None
+    a = fusion.run_track(walk, "ekf", sources=full).track
+    b = fusion.run_track(walk, "ekf", sources=lean).track
+    assert np.allclose(a.east_m, b.east_m) and np.allclose(a.north_m, b.north_m)

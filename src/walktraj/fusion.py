@@ -864,8 +864,12 @@ class WalkSources:
     notes: list = field(default_factory=list)
 
 
-def prepare(walk, gyro_calibration=None, compass_calibration=None) -> WalkSources:
-    """Compute every source the fusion methods need, once per walk (steps, gyro, compasses, GPS)."""
+def prepare(walk, gyro_calibration=None, compass_calibration=None, thesis: bool = True) -> WalkSources:
+    """Compute every source the fusion methods need, once per walk (steps, gyro, compasses, GPS).
+
+    ``thesis=False`` skips what only the thesis' fusion uses (its step detector and its compass:
+    ``thesis_steps`` and ``thesis_compass`` are then None), for the EKF or dead reckoning alone.
+    """
     from . import magnetometer, steps as st
 
     if walk.gyro is None or len(walk.gyro) < 2:
@@ -890,10 +894,10 @@ def prepare(walk, gyro_calibration=None, compass_calibration=None) -> WalkSource
                else st.step_lengths(walk, res, model="weinberg") if res.count else np.zeros(0))
     if res.count and fit is None:
         notes.append(f"no good GPS to calibrate the step length: Weinberg K = {st.WEINBERG_K_DEFAULT}")
+    tres = None
     try:
-        tres = st.detect_steps(walk, "thesis")
+        tres = st.detect_steps(walk, "thesis") if thesis else None
     except ValueError as e:  # reported; the thesis' speed then falls back
-        tres = None
         notes.append(f"thesis step detector failed: {e}")
     bias, bias_src = gyro_bias(walk, gyro_calibration)
     tg, rate = vertical_rate(walk, bias)
@@ -905,7 +909,7 @@ def prepare(walk, gyro_calibration=None, compass_calibration=None) -> WalkSource
         except ValueError as e:  # a calibration refused (Chapter 3): reported, no compass
             notes.append(f"compass (default) failed: {e}")
         try:
-            tcomp = magnetometer.compass_heading(walk, compass_calibration, "thesis")
+            tcomp = magnetometer.compass_heading(walk, compass_calibration, "thesis") if thesis else None
         except ValueError as e:  # a calibration refused (Chapter 3): reported, no compass
             notes.append(f"compass (thesis) failed: {e}")
     else:
@@ -1205,7 +1209,7 @@ def run_track(walk, method: str = "ekf", gyro_calibration=None, compass_calibrat
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, not {method!r}")
-    src = sources or prepare(walk, gyro_calibration, compass_calibration)
+    src = sources or prepare(walk, gyro_calibration, compass_calibration, thesis=method == "thesis")
     keep = gps_mask(src.gps_t, gps_outages)
     origin = (src.plane.lat0, src.plane.lon0) if src.plane else None
     details = {"notes": list(src.notes), "gyro_bias_source": src.bias_source,

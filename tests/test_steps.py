@@ -304,3 +304,12 @@ def test_a_log_of_a_dozen_samples_has_no_steps_and_does_not_fail():
     assert len(walk.accel) == 12
     r = steps.detect_steps(walk)
     assert r.count == 0 and r.walking == []
+
+
+def test_walking_windows_in_batches_equal_all_at_once():
+    walk, _ = synthetic_walk(50, 1.8, bouts=((5.0, 40.0),), duration_s=50.0, seed=12)
+    tu, a_v, fs = steps.vertical_acceleration(walk)
+    whole = steps.walking_windows(a_v, fs, batch=10 ** 6)
+    for batch in (1, 7, 64):
+        part = steps.walking_windows(a_v, fs, batch=batch)
+        assert all(np.allclose(x, y, atol=1e-12) for x, y in zip(whole, part))

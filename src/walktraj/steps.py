@@ -268,7 +268,12 @@ def spectral_cadence(x: np.ndarray, fs: float, band_hz: tuple[float, float] = CA
 
 # ---------------------------------------------------------------- walking segmentation
 
-def walking_windows(a_v: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+#: Windows per FFT batch in :func:`walking_windows`: the spectra of every window of an hour-long
+#: 100 Hz log at once would take hundreds of MB; batches keep it to a few MB.
+WINDOW_BATCH = 512
+
+
+def walking_windows(a_v: np.ndarray, fs: float, batch: int = WINDOW_BATCH) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Zee's idle and walking tests on sliding windows.
 
     Parameters
@@ -276,6 +281,8 @@ def walking_windows(a_v: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray,
     a_v : ndarray, shape (m,)
         Vertical acceleration (m/s^2) on a uniform grid at ``fs`` (Hz).
     fs : float
+    batch : int
+        Windows whose autocorrelations are computed at once (memory, not results).
 
     Returns
     -------
@@ -291,25 +298,31 @@ def walking_windows(a_v: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray,
     hop = max(int(round(HOP_S * fs)), 1)
     if len(a_v) < n_win:
         n_win = len(a_v)
-    win = np.lib.stride_tricks.sliding_window_view(a_v, n_win)[::hop]
-    win = win - win.mean(axis=1, keepdims=True)
-    std = win.std(axis=1)
+    view = np.lib.stride_tricks.sliding_window_view(a_v, n_win)[::hop]
     nfft = int(2 ** np.ceil(np.log2(2 * n_win)))
-    spec = np.fft.rfft(win, nfft, axis=1)
-    ac = np.fft.irfft(np.abs(spec) ** 2, nfft, axis=1)[:, :n_win]
     lags = np.arange(n_win)
-    # Unbiased estimate, normalised by the zero-lag value: 1 for a perfectly periodic window.
-    ac = ac / np.maximum(ac[:, :1], 1e-12) * n_win / np.maximum(n_win - lags, 1)
     lo = int(np.floor(fs / CADENCE_RANGE_HZ[1]))
     hi = min(int(np.ceil(2 * fs / CADENCE_RANGE_HZ[0])), n_win // 2)
-    # Only lags past the first zero crossing count: a single smooth jolt (the phone picked up) is
-    # strongly correlated with itself at small lags without being periodic.
-    below = ac < 0
-    first_zero = np.where(below.any(axis=1), below.argmax(axis=1), n_win)
-    valid = (lags >= lo) & (lags <= hi) & (lags[None, :] >= first_zero[:, None])
-    acmax = np.where(valid, ac, -np.inf).max(axis=1) if hi > lo else np.zeros(len(win))
-    acmax = np.where(np.isfinite(acmax), acmax, 0.0)
-    centre = np.arange(len(win)) * hop + n_win // 2
+    std = np.empty(len(view))
+    acmax = np.zeros(len(view))
+    for b0 in range(0, len(view), max(int(batch), 1)):  # batches of windows, not samples
+        win = view[b0:b0 + batch]
+        win = win - win.mean(axis=1, keepdims=True)
+        std[b0:b0 + len(win)] = win.std(axis=1)
+        if hi <= lo:
+            continue
+        spec = np.fft.rfft(win, nfft, axis=1)
+        ac = np.fft.irfft(np.abs(spec) ** 2, nfft, axis=1)[:, :n_win]
+        # Unbiased estimate, normalised by the zero-lag value: 1 for a perfectly periodic window.
+        ac = ac / np.maximum(ac[:, :1], 1e-12) * n_win / np.maximum(n_win - lags, 1)
+        # Only lags past the first zero crossing count: a single smooth jolt (the phone picked up) is
+        # strongly correlated with itself at small lags without being periodic.
+        below = ac < 0
+        first_zero = np.where(below.any(axis=1), below.argmax(axis=1), n_win)
+        valid = (lags >= lo) & (lags <= hi) & (lags[None, :] >= first_zero[:, None])
+        m = np.where(valid, ac, -np.inf).max(axis=1)
+        acmax[b0:b0 + len(win)] = np.where(np.isfinite(m), m, 0.0)
+    centre = np.arange(len(view)) * hop + n_win // 2
     return centre, std, acmax
 
 

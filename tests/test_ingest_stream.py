@@ -115,3 +115,21 @@ def test_zip_member_streamed_gives_the_same_walk(tmp_path, monkeypatch, cut):
     a, b = walk_arrays(whole), walk_arrays(w)
     assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
     assert whole.meta == w.meta and whole.repairs == w.repairs and len(w.repairs) == cut
+
+
+def test_types_mixed_inside_a_chunk_fall_back_to_the_whole_file_reader(tmp_path, monkeypatch):
+    # pandas converts a chunk in sub-chunks of 8192 rows (82 columns): deviceID empty in the first
+    # sub-chunk only makes the column objects inside the first chunk, which must not reach the walk
+    cfg = S.suite(1, duration_s=180.0, seed=7)[0].with_(rate_hz=50.0)
+    p = S.write_sensorlog(S.simulate_walk(cfg), tmp_path / "v5.csv", style="v5")
+    lines = p.read_text().split("\n")
+    dev = lines[0].split(",").index("deviceID(txt)")
+    for i in range(1, 9000):
+        r = lines[i].split(",")
+        r[dev] = ""
+        lines[i] = ",".join(r)
+    p.write_text("\n".join(lines))
+    with pytest.raises(Exception, match="mixed types"):
+        common.read_csv_streamed(p, lambda c: c.split("(")[0] in COLUMNS, chunk_rows=32768)
+    whole, chunked = load_both(monkeypatch, p, chunk_rows=32768)
+    assert whole.meta == chunked.meta and whole.meta.device == "walktraj_sim"

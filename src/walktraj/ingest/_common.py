@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import io
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -396,17 +397,25 @@ def read_csv_streamed(path, keep, *, sep: str = ",", chunk_rows: int | None = No
                 return None
     parts: dict[str, list] = {}
     names = None
-    kw = dict(sep=sep, skipinitialspace=True, low_memory=False, encoding="utf-8-sig",
+    # From a path, "utf-8" lets pandas hand the bytes to its C reader undecoded (it skips a BOM
+    # itself); "utf-8-sig" routes them through a TextIOWrapper. low_memory converts each chunk
+    # in sub-chunks (~0.4 s faster on the one-hour log); a column whose sub-chunks disagree in
+    # type comes out as objects with a DtypeWarning, made an error here so that the whole-file
+    # reader infers it instead.
+    kw = dict(sep=sep, skipinitialspace=True, low_memory=True,
+              encoding="utf-8-sig" if isinstance(src, _LastByte) else "utf-8",
               chunksize=chunk_rows or STREAM_CHUNK_ROWS)
-    with pd.read_csv(src, **kw) as reader:
-        for ch in reader:
-            if names is None:
-                names = [str(c) for c in ch.columns]
-                parts = {c: [] for c in ch.columns if keep(str(c))}
-            for c, lst in parts.items():
-                col = ch[c]  # a numpy column as its ndarray (a view), an extension one as its array
-                lst.append(col.to_numpy() if isinstance(col.dtype, np.dtype) else col.array)
-            del ch
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", pd.errors.DtypeWarning)
+        with pd.read_csv(src, **kw) as reader:
+            for ch in reader:
+                if names is None:
+                    names = [str(c) for c in ch.columns]
+                    parts = {c: [] for c in ch.columns if keep(str(c))}
+                for c, lst in parts.items():
+                    col = ch[c]  # a numpy column as its ndarray (a view), an extension one as its array
+                    lst.append(col.to_numpy() if isinstance(col.dtype, np.dtype) else col.array)
+                del ch
     if names is None or (isinstance(src, _LastByte) and src.last != b"\n"):
         return None
     data = {}

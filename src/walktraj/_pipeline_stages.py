@@ -16,12 +16,16 @@ import pandas as pd
 from .pipeline import _Skip, trim_track
 
 
-def _sources(walk, gyro_cal, compass_cal, layers):
-    """Chapter 5's prepared sources of the walk (steps, gyro, compasses, GPS), computed once."""
+def _sources(walk, gyro_cal, compass_cal, layers, method: str):
+    """Chapter 5's prepared sources of the walk (steps, gyro, compasses, GPS), computed once.
+
+    The thesis' step detector and compass are computed only for ``method == "thesis"``: the EKF and
+    dead reckoning use neither, and the compass is one of the slowest stages on a long log.
+    """
     from . import fusion
 
     if "_sources" not in layers:
-        layers["_sources"] = fusion.prepare(walk, gyro_cal, compass_cal)
+        layers["_sources"] = fusion.prepare(walk, gyro_cal, compass_cal, thesis=method == "thesis")
     return layers["_sources"]
 
 
@@ -33,7 +37,7 @@ def stage_steps(*, walk, options, out: Path, files: dict, layers: dict, gyro_cal
     """
     from . import steps
 
-    src = _sources(walk, gyro_cal, compass_cal, layers) if walk.gyro is not None and len(walk.gyro) >= 2 else None
+    src = _sources(walk, gyro_cal, compass_cal, layers, options.method) if walk.gyro is not None and len(walk.gyro) >= 2 else None
     if options.method == "thesis":
         result = getattr(src, "thesis_steps", None) or steps.detect_steps(walk, "thesis")
     else:
@@ -70,7 +74,7 @@ def stage_track(*, walk, options, out: Path, files: dict, layers: dict, gyro_cal
 
     if walk.gyro is None or len(walk.gyro) < 2:
         raise _Skip("the log has no gyroscope, so no track can be dead-reckoned")
-    src = _sources(walk, gyro_cal, compass_cal, layers)
+    src = _sources(walk, gyro_cal, compass_cal, layers, options.method)
     res = fusion.run_track(walk, method=options.method, sources=src)
     track = res.track
     label = track.label or options.method

@@ -5,6 +5,7 @@
     .venv/bin/python benchmarks/throughput.py --minutes 10 --repeat 1
     .venv/bin/python benchmarks/throughput.py --profile  # where walktraj.load spends its time
     .venv/bin/python benchmarks/throughput.py --book     # also time the full book build (slow)
+    .venv/bin/python benchmarks/throughput.py --save benchmarks/results/throughput.json  # for the book
 
 What it measures (wall time, best of ``--repeat`` runs, on a log made by
 :mod:`walktraj.simulate` in a child process so its memory does not count):
@@ -23,7 +24,9 @@ What it measures (wall time, best of ``--repeat`` runs, on a log made by
   Also the process's maximum resident set size (``resource.getrusage``, includes the interpreter and
   libraries, whose baseline is reported).
 
-The last line printed is one JSON object (rows, parse_s, pipeline_s, ratio, peak_mem_mb, ...).
+The last line printed is one JSON object (rows, parse_s, pipeline_s, ratio, peak_mem_mb, per-stage
+seconds, the machine with its load average, the UTC date of the run, ...); ``--save PATH`` also
+writes it to PATH (chapter 6 reads ``benchmarks/results/throughput.json``).
 """
 from __future__ import annotations
 
@@ -42,6 +45,7 @@ import sys
 import tempfile
 import time
 import tracemalloc
+from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
@@ -73,7 +77,10 @@ def machine() -> dict:
 
     return {"nproc": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
             "cpu": model, "mem_gb": mem_gb, "python": platform.python_version(),
-            "numpy": np.__version__, "pandas": pd.__version__, "load_avg_1min": round(os.getloadavg()[0], 2)}
+            "numpy": np.__version__, "pandas": pd.__version__,
+            # 1, 5 and 15 min: other people's jobs on a shared machine slow every figure.
+            "load_avg_1min": round(os.getloadavg()[0], 2),
+            "load_avg": [round(x, 2) for x in os.getloadavg()]}
 
 
 def rss_mb() -> float:
@@ -283,6 +290,8 @@ def main(argv=None) -> int:
     ap.add_argument("--keep", type=Path, help="write the log and outputs here instead of a temp folder")
     ap.add_argument("--profile", action="store_true", help="print where walktraj.load spends its time")
     ap.add_argument("--book", action="store_true", help="also time the full book build (slow)")
+    ap.add_argument("--save", type=Path, metavar="PATH",
+                    help="also write the final JSON object (the last line printed) to PATH")
     ap.add_argument("--generate", type=Path, help=argparse.SUPPRESS)  # child process: write the log
     a = ap.parse_args(argv)
 
@@ -293,6 +302,7 @@ def main(argv=None) -> int:
     tmp = tempfile.TemporaryDirectory(prefix="walktraj-bench-") if a.keep is None else None
     work = Path(tmp.name) if tmp else a.keep
     work.mkdir(parents=True, exist_ok=True)
+    started_utc = datetime.now(timezone.utc)
     try:
         gen = {}
         if a.log:
@@ -362,6 +372,9 @@ def main(argv=None) -> int:
                        for r in stages},
             "stage_status": {r["stage"]: r["status"] for r in stages if r["status"] != "ok"},
             "repeat": a.repeat, "generate": gen, "machine": machine(),
+            "started_utc": started_utc.isoformat(timespec="seconds"),
+            "date_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "command": "benchmarks/throughput.py " + " ".join(argv if argv is not None else sys.argv[1:]),
         }
         if a.book:
             report.update(build_book(work))
@@ -394,7 +407,12 @@ def main(argv=None) -> int:
         if a.profile:
             print("\nwhere walktraj.load spends its time (cProfile, cumulative):")
             print(profile_load(path))
-        print(json.dumps(report, default=str))
+        line = json.dumps(report, default=str)
+        if a.save:
+            a.save.parent.mkdir(parents=True, exist_ok=True)
+            a.save.write_text(json.dumps(report, default=str, indent=1) + "\n")
+            print(f"saved to {a.save}")
+        print(line)
         return 0
     finally:
         if tmp:

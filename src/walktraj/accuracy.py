@@ -208,10 +208,97 @@ def evaluate_real(walk, truth: dict, walk_id: str, gyro_calibration=None, compas
 
 
 def summary_table(df: pd.DataFrame) -> pd.DataFrame:
-    """Median, 95th percentile and maximum of |value| per metric and method (rows: metric, method)."""
-    g = df.assign(abs_value=df.value.abs()).groupby(["metric", "method"]).abs_value
-    return pd.DataFrame({"median |error|": g.median(), "95th percentile": g.quantile(0.95),
+    """Median, 95th percentile and maximum of |value| per metric and method (rows: metric, method).
+
+    The ``unit`` column says what the three figures are in (%, deg, m, steps...): the metrics mix them.
+    """
+    d = df.assign(abs_value=df.value.abs())
+    g = d.groupby(["metric", "method"]).abs_value
+    # A metric has one unit; joining the distinct ones shows it if a row ever disagrees.
+    units = d.groupby(["metric", "method"]).unit.agg(lambda u: ", ".join(sorted(set(map(str, u)))))
+    return pd.DataFrame({"unit": units, "median |error|": g.median(), "95th percentile": g.quantile(0.95),
                          "max": g.max(), "walks": g.count()})
+
+
+def missed_steps_sentence(missed: int, missed_first: int, who: str = "our detector") -> str:
+    """The sentence on missed steps, worded for the counts (none, all or some of them bout starts).
+
+    Parameters
+    ----------
+    missed : int
+        True steps not detected, over all walks.
+    missed_first : int
+        How many of those were the first step of a walking bout.
+    """
+    if missed == 0:
+        return f"{who} missed no true step"
+    if missed == 1:
+        return f"{who} missed 1 true step, {'' if missed_first else 'not '}the first step of a walking bout"
+    if missed_first == 0:
+        return f"{who} missed {missed} true steps, none of them the first step of a walking bout"
+    if missed_first == missed:
+        return f"{who} missed {missed} true steps, all of them first steps of walking bouts"
+    return f"{who} missed {missed} true steps, {missed_first} of them the first step of a walking bout"
+
+
+@dataclass
+class SpeedFigures:
+    """The last throughput benchmark run (``benchmarks/throughput.py --save``), as the book shows it.
+
+    Attributes
+    ----------
+    stages : DataFrame
+        stage, seconds, samples/s (the parse first; stages not timed have NaN).
+    figures : dict
+        rows, parse_s, pipeline_s, ratio, peak_mem_mb, decoded_mb, peak_over_decoded, their
+        targets, ``ratio_met`` / ``memory_met`` (bool), ``machine`` (one line) and ``date`` (UTC).
+    """
+
+    stages: pd.DataFrame
+    figures: dict
+
+
+def speed_figures(path) -> SpeedFigures:
+    """Read the JSON ``benchmarks/throughput.py --save`` wrote.
+
+    Raises FileNotFoundError if ``path`` does not exist, ValueError naming the file and the key
+    if a figure the book needs is missing.
+    """
+    import json
+    from pathlib import Path
+
+    path = Path(path)
+    rep = json.loads(path.read_text())
+    need = ("rows", "parse_s", "pipeline_s", "ratio", "peak_mem_mb", "decoded_mb", "stages", "machine")
+    missing = [k for k in need if rep.get(k) is None]
+    if missing:
+        raise ValueError(f"{path}: no {', '.join(missing)} in the benchmark's JSON (expected the output of "
+                         "benchmarks/throughput.py --save)")
+    rows = int(rep["rows"])
+    table = [{"stage": "pandas.read_csv (parse only)", "seconds": float(rep["parse_s"])}]
+    for name, v in rep["stages"].items():
+        # A stage that did not run holds its status ("not available", "error: ...") instead of seconds.
+        table.append({"stage": name if isinstance(v, (int, float)) else f"{name} ({v})",
+                      "seconds": float(v) if isinstance(v, (int, float)) else float("nan")})
+    stages = pd.DataFrame(table)
+    # The JSON keeps 3 decimals: a stage faster than a millisecond has no meaningful rate.
+    stages["samples/s"] = (rows / stages.seconds.where(stages.seconds > 0)).round().astype("Int64")
+    m = rep["machine"]
+    load = m.get("load_avg") or [m.get("load_avg_1min")]
+    machine = (f"{m.get('nproc')} cores ({m.get('cpu')}), {m.get('mem_gb')} GB, "
+               f"load average {' / '.join(f'{x:.2f}' for x in load if x is not None)}"
+               f"{' (1 / 5 / 15 min)' if len(load) == 3 else ''}; Python {m.get('python')}, "
+               f"numpy {m.get('numpy')}, pandas {m.get('pandas')}")
+    date = str(rep.get("date_utc") or "unknown date").replace("T", " ").replace("+00:00", " UTC")
+    ratio_t = float(rep.get("ratio_target", 1.0))
+    mem_t = float(rep.get("peak_over_decoded_target", 5.0))
+    pod = float(rep["peak_mem_mb"]) / float(rep["decoded_mb"])
+    fig = {"rows": rows, "parse_s": float(rep["parse_s"]), "pipeline_s": float(rep["pipeline_s"]),
+           "ratio": float(rep["ratio"]), "ratio_target": ratio_t, "peak_mem_mb": float(rep["peak_mem_mb"]),
+           "decoded_mb": float(rep["decoded_mb"]), "peak_over_decoded": pod, "peak_over_decoded_target": mem_t,
+           "ratio_met": bool(rep["ratio"] <= ratio_t), "memory_met": bool(pod <= mem_t),
+           "machine": machine, "date": date, "repeat": rep.get("repeat")}
+    return SpeedFigures(stages, fig)
 
 
 #: Targets for our method on the synthetic suite (issue 7): metric -> (limit, unit, wording).

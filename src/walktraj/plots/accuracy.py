@@ -10,7 +10,7 @@ COLOURS = {"thesis": "tab:orange", "ours": "tab:blue", "raw GPS": "tab:grey", "p
 
 
 def error_strip(df: pd.DataFrame, metric: str, title: str, ax=None, absolute: bool = False,
-                target: float | None = None, log: bool = False):
+                target: float | None = None, log: bool = False, target_label: str | None = None):
     """Box plot per method of ``metric`` over walks, each walk a dot.
 
     Parameters
@@ -24,6 +24,8 @@ def error_strip(df: pd.DataFrame, metric: str, title: str, ax=None, absolute: bo
         Plot |value|.
     target : float, optional
         Draw the target as a dashed line (and its negative for signed values).
+    target_label : str, optional
+        Its legend entry; by default "target <limit> <unit of the metric>" ("x" written "×").
     """
     d = df[df.metric == metric]
     methods = [m for m in ORDER if m in set(d.method)]
@@ -36,18 +38,24 @@ def error_strip(df: pd.DataFrame, metric: str, title: str, ax=None, absolute: bo
     rng = np.random.default_rng(0)
     for i, (m, v) in enumerate(zip(methods, vals), start=1):
         ax.plot(i + rng.uniform(-0.12, 0.12, len(v)), v, "o", ms=4, alpha=0.75, color=COLOURS[m])
+    unit = str(d.unit.iloc[0]) if len(d) else ""
     if target is not None:
-        ax.axhline(target, ls="--", color="k", lw=0.8, label=f"target {target:g}")
+        if target_label is None:
+            target_label = f"target {target:g} {'× ' + unit[2:] if unit.startswith('x ') else unit}".rstrip()
+        ax.axhline(target, ls="--", color="k", lw=0.8, label=target_label)
         if not absolute and d.value.min() < 0:
             ax.axhline(-target, ls="--", color="k", lw=0.8)
         ax.legend(loc="best", fontsize=8)
     if log:
-        from matplotlib.ticker import ScalarFormatter
+        from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 
         ax.set_yscale("log")
+        # Plain numbers at 1, 2, 5 x 10^k; unlabelled minor ticks (mathtext 6x10^1 labels are unreadable).
+        ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
         ax.yaxis.set_major_formatter(ScalarFormatter())
-    unit = d.unit.iloc[0] if len(d) else ""
-    ax.set_ylabel(f"{'|' + metric + '|' if absolute else metric} ({unit})")
+        ax.yaxis.set_minor_formatter(NullFormatter())
+    shown = "× " + unit[2:] if unit.startswith("x ") else unit
+    ax.set_ylabel(f"{'|' + metric + '|' if absolute else metric} ({shown})")
     ax.set_title(title, fontsize=10)
     ax.grid(axis="y", alpha=0.3)
     return ax

@@ -83,6 +83,18 @@ def machine() -> dict:
             "load_avg": [round(x, 2) for x in os.getloadavg()]}
 
 
+def git_commit() -> str:
+    """The work tree's commit, with "+changes" if tracked files differ from it ("" outside git)."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                              check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
+                               capture_output=True, text=True).stdout.strip()
+        return head + ("+changes" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return ""
+
+
 def rss_mb() -> float:
     """Current resident set size (MB), from /proc/self/status (0 where unavailable)."""
     try:
@@ -303,6 +315,7 @@ def main(argv=None) -> int:
     work = Path(tmp.name) if tmp else a.keep
     work.mkdir(parents=True, exist_ok=True)
     started_utc = datetime.now(timezone.utc)
+    commit = git_commit()  # at the start: the code being timed
     try:
         gen = {}
         if a.log:
@@ -374,6 +387,7 @@ def main(argv=None) -> int:
             "repeat": a.repeat, "generate": gen, "machine": machine(),
             "started_utc": started_utc.isoformat(timespec="seconds"),
             "date_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "commit": commit,
             "command": "benchmarks/throughput.py " + " ".join(argv if argv is not None else sys.argv[1:]),
         }
         if a.book:

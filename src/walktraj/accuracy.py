@@ -251,7 +251,8 @@ class SpeedFigures:
         stage, seconds, samples/s (the parse first; stages not timed have NaN).
     figures : dict
         rows, parse_s, pipeline_s, ratio, peak_mem_mb, decoded_mb, peak_over_decoded, their
-        targets, ``ratio_met`` / ``memory_met`` (bool), ``machine`` (one line) and ``date`` (UTC).
+        targets, ``ratio_met`` / ``memory_met`` (bool), ``machine`` (one line), ``date`` (UTC) and
+        ``commit`` (the code timed; "+changes" if the work tree differed from it).
     """
 
     stages: pd.DataFrame
@@ -297,7 +298,8 @@ def speed_figures(path) -> SpeedFigures:
            "ratio": float(rep["ratio"]), "ratio_target": ratio_t, "peak_mem_mb": float(rep["peak_mem_mb"]),
            "decoded_mb": float(rep["decoded_mb"]), "peak_over_decoded": pod, "peak_over_decoded_target": mem_t,
            "ratio_met": bool(rep["ratio"] <= ratio_t), "memory_met": bool(pod <= mem_t),
-           "machine": machine, "date": date, "repeat": rep.get("repeat")}
+           "machine": machine, "date": date, "commit": str(rep.get("commit") or "unknown"),
+           "repeat": rep.get("repeat")}
     return SpeedFigures(stages, fig)
 
 

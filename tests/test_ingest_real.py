@@ -224,3 +224,11 @@ def test_phyphox_sensor_file_loads_its_export(name):
 def test_folder_of_several_logs_is_refused(folder):
     with pytest.raises(walktraj.ingest.LogFormatError, match=r"holds \d+ logs"):
         walktraj.load(folder)
+
+
+def test_stream_select_masks_every_per_sample_array(thesis):
+    keep = thesis.gps.h_acc_m <= 5
+    sub = thesis.gps.select(keep)
+    assert len(sub) == int(keep.sum()) < len(thesis.gps)
+    assert np.array_equal(sub.lat, thesis.gps.lat[keep]) and np.array_equal(sub.t, thesis.gps.t[keep])
+    assert np.all(sub.h_acc_m <= 5)

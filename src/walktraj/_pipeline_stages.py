@@ -96,7 +96,7 @@ def stage_track(*, walk, options, out: Path, files: dict, layers: dict, gyro_cal
     layers["_track_enu"] = (label, np.asarray(track.east_m)[tr.keep], np.asarray(track.north_m)[tr.keep])
     if walk.gps is not None and len(walk.gps):
         g = trim_track(walk.gps.lat, walk.gps.lon, walk.gps.t, options.trim_start_m, options.trim_end_m)
-        layers["_gps"] = _gps_subset(walk.gps, g.keep)
+        layers["_gps"] = walk.gps.select(g.keep)
     geo = {k: v for k, v in layers.items() if not k.startswith("_")}
     if "_gps" in layers and len(layers["_gps"]):
         g = layers["_gps"]
@@ -112,12 +112,6 @@ def stage_track(*, walk, options, out: Path, files: dict, layers: dict, gyro_cal
     return info
 
 
-def _gps_subset(gps, keep: np.ndarray):
-    """The GPS stream restricted to the fixes ``keep`` selects (every per-fix array masked)."""
-    kw = {k: v[keep] for k, v in vars(gps).items() if isinstance(v, np.ndarray) and len(v) == len(keep)}
-    return replace(gps, **kw)
-
-
 def stage_map(*, walk, options, out: Path, files: dict, layers: dict, title: str, **_) -> dict:
     """The walk's map (folium, standalone HTML): GPS fixes and the track, both trimmed."""
     from .maps import save_map, walk_map
@@ -125,7 +119,7 @@ def stage_map(*, walk, options, out: Path, files: dict, layers: dict, title: str
     gps = layers.get("_gps")
     if gps is None and walk.gps is not None and len(walk.gps):
         g = trim_track(walk.gps.lat, walk.gps.lon, walk.gps.t, options.trim_start_m, options.trim_end_m)
-        gps = _gps_subset(walk.gps, g.keep)
+        gps = walk.gps.select(g.keep)
     tracks = {k: (v[0], v[1]) for k, v in layers.items() if not k.startswith("_")}
     if (gps is None or not len(gps)) and not tracks:
         raise _Skip("no GPS fix and no geo-referenced track to put on a map")

@@ -77,7 +77,11 @@ class Stream:
 
     def slice(self, start_s: float, end_s: float):
         """A copy of the stream restricted to ``start_s <= t < end_s``."""
-        keep = (self.t >= start_s) & (self.t < end_s)
+        return self.select((self.t >= start_s) & (self.t < end_s))
+
+    def select(self, keep: np.ndarray):
+        """A copy of the stream with only the samples ``keep`` selects (boolean mask or indices);
+        every per-sample array is selected alike."""
         kw = {}
         for f in fields(self):
             v = getattr(self, f.name)

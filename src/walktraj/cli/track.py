@@ -98,9 +98,7 @@ def run(args) -> int:
             gps = walk.gps if walk.gps is not None and len(walk.gps) else None
             if gps is not None and (args.trim_start or args.trim_end):
                 g = trim_track(gps.lat, gps.lon, gps.t, args.trim_start, args.trim_end)
-                from .._pipeline_stages import _gps_subset
-
-                gps = _gps_subset(gps, g.keep)
+                gps = gps.select(g.keep)
             note = f"method {args.method}"
             if args.gps_outage:
                 note += "; GPS withheld " + ", ".join(f"{a:g}-{b:g} s" for a, b in args.gps_outage)

@@ -43,3 +43,57 @@ def test_real_log_references_that_apply_and_only_those():
     v5 = accuracy.evaluate_real(datasets.load("sensorlog-v5-iphone"), datasets.entry("sensorlog-v5-iphone").truth,
                                 "sensorlog-v5-iphone")
     assert not [r for r in v5 if r["metric"] == "step count error"]
+
+
+def _speed_json(tmp_path, **over):
+    import json
+
+    rep = {"rows": 1000, "parse_s": 2.0, "pipeline_s": 1.0, "ratio": 0.5, "peak_mem_mb": 60.0,
+           "decoded_mb": 10.0, "stages": {"load": 2.5, "map": "not available"},
+           "machine": {"nproc": 2, "cpu": "test cpu", "mem_gb": 4, "load_avg": [0.1, 0.2, 0.3],
+                       "python": "3.11", "numpy": "2", "pandas": "3"},
+           "date_utc": "2026-01-02T03:04:05+00:00", "commit": "abc"}
+    rep.update(over)
+    p = tmp_path / "throughput.json"
+    p.write_text(json.dumps(rep))
+    return p
+
+
+def test_speed_figures_verdicts_follow_the_targets(tmp_path):
+    from walktraj.accuracy import speed_figures
+
+    f = speed_figures(_speed_json(tmp_path)).figures
+    assert f["ratio_met"] is True and f["memory_met"] is False  # 60 / 10 = 6x > 5x
+    assert np.isclose(f["peak_over_decoded"], 6.0) and f["date"] == "2026-01-02 03:04:05 UTC"
+    f2 = speed_figures(_speed_json(tmp_path, ratio=1.5, peak_mem_mb=40.0)).figures
+    assert f2["ratio_met"] is False and f2["memory_met"] is True
+
+
+def test_speed_figures_stage_table_rates_and_unrun_stages(tmp_path):
+    from walktraj.accuracy import speed_figures
+
+    st = speed_figures(_speed_json(tmp_path)).stages
+    assert st.stage.iloc[0].startswith("pandas.read_csv") and st["samples/s"].iloc[0] == 500
+    assert st["samples/s"].iloc[1] == 400
+    assert "not available" in st.stage.iloc[2] and np.isnan(st.seconds.iloc[2])
+
+
+def test_speed_figures_missing_key_names_file_and_key(tmp_path):
+    import pytest
+
+    from walktraj.accuracy import speed_figures
+
+    p = _speed_json(tmp_path, ratio=None)
+    with pytest.raises(ValueError, match=r"throughput\.json.*ratio"):
+        speed_figures(p)
+    with pytest.raises(FileNotFoundError):
+        speed_figures(tmp_path / "absent.json")
+
+
+def test_missed_steps_sentence_wording_follows_counts():
+    from walktraj.accuracy import missed_steps_sentence as s
+
+    assert s(0, 0) == "our detector missed no true step"
+    assert s(1, 1).endswith("1 true step, the first step of a walking bout")
+    assert s(1, 0).endswith("1 true step, not the first step of a walking bout")
+    assert "none of them" in s(5, 0) and "all of them" in s(5, 5) and "2 of them" in s(5, 2)

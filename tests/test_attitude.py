@@ -245,3 +245,16 @@ def test_thesis_set1_bias_from_real_calibration_log():
     c = datasets.load("thesis-2015", "gyro_calibration")
     b = A.thesis_gyro_bias(c.gyro.xyz)
     assert np.allclose(b, c.gyro.xyz.mean(axis=0), atol=1e-12)
+
+
+def test_ahrs_on_sensorlogger_walk_nears_phone_tilt_when_trusting_the_gyro():
+    from walktraj import datasets
+
+    # The phone's attitude is self-consistent and follows the gyro (tests/test_ingest_real.py);
+    # the AHRS's gap to it on this vigorous walk is its accelerometer weight, so a small gain closes it.
+    w = datasets.load("sensorlogger-iphone13")
+    phone = A.phone_attitude(w)
+    default = A.compare_tilt(A.ahrs(w), phone)["tilt_angle_median_deg"]
+    low = A.compare_tilt(A.ahrs(w, gain=0.02), phone)["tilt_angle_median_deg"]
+    assert low < 6.0
+    assert low < default / 2

@@ -158,6 +158,52 @@ def test_sensorlogger_streams_mapped():
     assert len(w.attitude) == 9199
 
 
+def _slogger_csv(name):
+    import io
+    import zipfile
+
+    import pandas as pd
+
+    with zipfile.ZipFile(SLOGGER) as z:
+        (n,) = [m for m in z.namelist() if m.endswith("/" + name) or m == name]
+        return pd.read_csv(io.BytesIO(z.read(n)))
+
+
+def test_sensorlogger_orientation_angles_quaternion_and_gravity_agree():
+    # Convention-free check of the phone's attitude: the "up" direction in the device frame from
+    # Orientation.csv's roll/pitch (CoreMotion definitions, as the reader passes them on), from its
+    # quaternion (device to earth), and from Gravity.csv (iOS sign: up = -gravity) are one direction.
+    from walktraj import attitude as A
+
+    ori, grav = _slogger_csv("Orientation.csv"), _slogger_csv("Gravity.csv")
+    assert np.array_equal(ori["time"].to_numpy(), grav["time"].to_numpy())
+    up_g = -grav[["x", "y", "z"]].to_numpy()
+    up_g /= np.linalg.norm(up_g, axis=1)[:, None]
+    ph = A.phone_attitude(walktraj.load(SLOGGER))
+    up_e = A.up_vector(ph.roll_deg, ph.pitch_deg)
+    q = ori[["qw", "qx", "qy", "qz"]].to_numpy()
+    up_q = A._quat_to_matrix(q / np.linalg.norm(q, axis=1)[:, None])[:, 2, :]
+    ang = lambda a, b: np.degrees(np.arccos(np.clip(np.sum(a * b, axis=1), -1.0, 1.0)))
+    assert np.max(ang(up_e, up_g)) < 0.01
+    assert np.max(ang(up_q, up_g)) < 0.01
+
+
+def test_sensorlogger_orientation_follows_the_gyroscope():
+    # the rotation rate implied by successive Orientation.csv quaternions is Gyroscope.csv's
+    # (body frame, rad/s): the phone's attitude integrates the gyro the reader passes on
+    from scipy.spatial.transform import Rotation
+
+    ori = _slogger_csv("Orientation.csv")
+    w = walktraj.load(SLOGGER)
+    r = Rotation.from_quat(ori[["qx", "qy", "qz", "qw"]].to_numpy())
+    t = (ori["time"].to_numpy() - ori["time"].to_numpy()[0]) / 1e9
+    rate = (r[:-1].inv() * r[1:]).as_rotvec() / np.diff(t)[:, None]
+    tm = 0.5 * (t[:-1] + t[1:]) + w.attitude.t[0]
+    gyro = np.column_stack([np.interp(tm, w.gyro.t, w.gyro.xyz[:, i]) for i in range(3)])
+    for i in range(3):
+        assert np.corrcoef(rate[:, i], gyro[:, i])[0, 1] > 0.99
+
+
 # --- phyphox -------------------------------------------------------------------------------
 
 def test_phyphox_folder():

@@ -474,3 +474,73 @@ def test_thesis_method_applies_its_two_constants():
     assert np.allclose(np.median(angdiff(ch.magnetic_deg, heads)), 3.0, atol=0.3)
     assert np.allclose(angdiff(ch.true_deg, ch.magnetic_deg), mg.THESIS_DECLINATION_DEG)
     assert ch.declination_deg == mg.THESIS_DECLINATION_DEG
+
+
+# --- fits on a long log use at most FIT_MAX_SAMPLES samples, evenly in time -------------------
+
+
+def _long_distorted_log(n, rng, ring=False):
+    """``n`` field samples (µT) of a phone turned slowly over the sphere (or a level ring), in time order."""
+    S, c, _, _ = distortion(rng)
+    u = np.linspace(0.0, 1.0, n)
+    theta = np.full(n, np.radians(100.0)) if ring else np.arccos(1.0 - 2.0 * u)
+    phi = 2 * np.pi * 40 * u  # 40 turns over the log
+    v = np.column_stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
+    return (50.0 * v) @ S.T + c + rng.normal(scale=0.5, size=(n, 3))
+
+
+def test_evenly_in_time_keeps_the_ends_and_at_most_n_max_rows():
+    x = np.arange(100_003)
+    s = mg.evenly_in_time(x, 1000)
+    assert len(s) == 1000 and s[0] == 0 and s[-1] == 100_002
+    assert np.ptp(np.diff(s)) <= 1  # steps of 100 or 101 samples
+    assert np.array_equal(mg.evenly_in_time(x[:500], 1000), x[:500])  # shorter: all of it
+
+
+def test_ellipsoid_fit_on_the_subsample_matches_the_full_fit(monkeypatch):
+    # 360k samples (an hour at 100 Hz): the default fit uses 20k of them.
+    raw = _long_distorted_log(360_000, np.random.default_rng(7))
+    sub = mg.fit_ellipsoid(raw)
+    monkeypatch.setattr(mg, "FIT_MAX_SAMPLES", 10 ** 9)
+    full = mg.fit_ellipsoid(raw)
+    assert sub.n == full.n == 360_000
+    assert np.allclose(sub.center, full.center, atol=0.05)  # µT, against 0.5 µT sensor noise
+    assert np.allclose(np.sort(sub.radii), np.sort(full.radii), rtol=1e-3)
+    # What the heading sees: the direction of every corrected sample, within 0.05 degree.
+    a, b = sub.correct(raw), full.correct(raw)
+    cosang = np.sum(a * b, axis=1) / np.linalg.norm(a, axis=1) / np.linalg.norm(b, axis=1)
+    assert np.degrees(np.arccos(np.clip(cosang, -1, 1))).max() < 0.05
+    assert abs(sub.residual_rms - full.residual_rms) < 1e-4
+
+
+def test_horizontal_fit_on_the_subsample_matches_the_full_fit(monkeypatch):
+    raw = _long_distorted_log(360_000, np.random.default_rng(8), ring=True)
+    up = np.array([0.0, 0.0, 1.0])
+    sub = mg.fit_horizontal(raw, up)
+    monkeypatch.setattr(mg, "FIT_MAX_SAMPLES", 10 ** 9)
+    full = mg.fit_horizontal(raw, up)
+    assert np.allclose(sub.center, full.center, atol=0.05)  # µT
+    assert np.allclose(sub.radii, full.radii, rtol=1e-3)
+    d = np.abs(angdiff(mg.heading_from_field(sub.correct(raw)), mg.heading_from_field(full.correct(raw))))
+    assert d.max() < 0.05  # degrees
+    assert sub.coverage.sectors_2d == full.coverage.sectors_2d == 1.0
+
+
+def test_coverage_of_the_subsample_matches_all_samples(monkeypatch):
+    raw = _long_distorted_log(360_000, np.random.default_rng(9))
+    sub = mg.coverage(raw)
+    monkeypatch.setattr(mg, "FIT_MAX_SAMPLES", 10 ** 9)
+    full = mg.coverage(raw)
+    assert sub.n == full.n
+    assert np.allclose(sub.spreads, full.spreads, rtol=2e-3)
+    assert abs(sub.spread_ratio - full.spread_ratio) < 2e-3
+
+
+def test_choose_calibration_with_the_up_vectors_given_is_the_same_choice():
+    # compass_heading hands its up vectors to choose_calibration instead of computing them twice.
+    walk, _ = synthetic_walk(np.mod(np.linspace(0, 720, 3000), 360), hard=np.array([9.0, -7.0, 5.0]))
+    model, _ = mg.walk_model_field(walk)
+    up, _ = mg.tilt_up(walk, walk.mag.t)
+    given, own = mg.choose_calibration(walk, None, model, up), mg.choose_calibration(walk, None, model)
+    assert given.kind == own.kind == "2-D" and given.reason == own.reason
+    assert np.array_equal(given.fit.center, own.fit.center)

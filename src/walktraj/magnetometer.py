@@ -61,6 +61,35 @@ GRAVITY_CUTOFF_HZ = 0.5
 #: inclination off by more than this many degrees (after a 1 s median).
 DISTURBANCE_FIELD_FRACTION = 0.15
 DISTURBANCE_DIP_DEG = 8.0
+#: The quadric fits and the coverage statistics use at most this many of the finite samples,
+#: chosen evenly in time (:func:`evenly_in_time`). A 9-parameter quadric (5 for the 2-D ellipse)
+#: is fixed by a few thousand samples spread over the whole log as well as by all of them (an
+#: hour at 100 Hz is 355k, every 18th is kept, one each 0.18 s): the fit's noise falls as
+#: 1/sqrt(n), while its cost grows with n. Every real log here has fewer (at most 11.6k), so its
+#: fits use all its samples.
+FIT_MAX_SAMPLES = 20_000
+
+
+def evenly_in_time(x: np.ndarray, n_max: int | None = None) -> np.ndarray:
+    """At most ``n_max`` rows of ``x``, chosen evenly through it (first and last kept).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, ...)
+        Samples in time order (any units).
+    n_max : int, optional
+        Most rows returned (default ``FIT_MAX_SAMPLES``); all of ``x`` when it has no more.
+    """
+    n_max = FIT_MAX_SAMPLES if n_max is None else int(n_max)
+    if len(x) <= n_max:
+        return x
+    return x[np.linspace(0, len(x) - 1, n_max).round().astype(int)]
+
+
+def _sector_share(ang: np.ndarray, n_sectors: int = 24) -> float:
+    """Share of ``n_sectors`` equal sectors of the circle that hold at least one angle (radians)."""
+    k = np.floor((ang + np.pi) / (2 * np.pi) * n_sectors).astype(int) % n_sectors
+    return float(np.count_nonzero(np.bincount(k, minlength=n_sectors))) / n_sectors
 
 
 class CalibrationError(ValueError):
@@ -81,7 +110,8 @@ class Coverage:
     n : int
         Number of finite samples.
     spreads : ndarray, shape (3,)
-        Standard deviations (µT) of the samples along their principal axes, largest first.
+        Standard deviations (µT) of the samples along their principal axes, largest first (of at
+        most ``FIT_MAX_SAMPLES`` of them evenly in time, as the sectors).
     spread_ratio : float
         ``spreads[-1] / spreads[0]``: about 0.6-1 for a figure-eight waving, near 0 for a ring.
     normal : ndarray, shape (3,)
@@ -127,8 +157,11 @@ def coverage(xyz: np.ndarray) -> Coverage:
     """
     x = np.asarray(xyz, dtype=float)
     x = x[np.isfinite(x).all(axis=1)]
-    if len(x) < 4:
-        return Coverage(len(x), np.zeros(3), 0.0, np.array([0.0, 0.0, 1.0]), 0.0)
+    n = len(x)
+    if n < 4:
+        return Coverage(n, np.zeros(3), 0.0, np.array([0.0, 0.0, 1.0]), 0.0)
+    # The spreads and sectors of a long log are those of its samples spread evenly in time.
+    x = evenly_in_time(x)
     evals, evecs = np.linalg.eigh(np.cov(x.T))
     order = np.argsort(evals)[::-1]
     spreads = np.sqrt(np.clip(evals[order], 0, None))
@@ -137,10 +170,8 @@ def coverage(xyz: np.ndarray) -> Coverage:
     # walked in one direction only covers a few of them. The centroid of a partial ring is not
     # its centre, so this only says "how round", which is what the 2-D decision needs.
     p = (x - x.mean(axis=0)) @ evecs[:, :2]
-    ang = np.arctan2(p[:, 1], p[:, 0])
-    sectors = np.unique(np.floor((ang + np.pi) / (2 * np.pi) * 24).astype(int) % 24)
     ratio = float(spreads[2] / spreads[0]) if spreads[0] > 0 else 0.0
-    return Coverage(len(x), spreads, ratio, evecs[:, 2], len(sectors) / 24.0)
+    return Coverage(n, spreads, ratio, evecs[:, 2], _sector_share(np.arctan2(p[:, 1], p[:, 0])))
 
 
 @dataclass
@@ -164,7 +195,7 @@ class EllipsoidFit:
     coverage : Coverage
         Orientation coverage of the samples that were fitted.
     n : int
-        Number of samples fitted.
+        Number of finite samples given (the fit uses at most ``FIT_MAX_SAMPLES`` of them).
     """
 
     center: np.ndarray
@@ -227,7 +258,8 @@ def fit_ellipsoid(xyz: np.ndarray, check: bool = True, up: np.ndarray | None = N
     Solves ``D v = 1`` in the least-squares sense with rows
     ``D = [x^2, y^2, z^2, 2xy, 2xz, 2yz, 2x, 2y, 2z]``, as the MATLAB toolbox the thesis used
     (Petrov's ``ellipsoid_fit``, default option), then reads the centre, radii and axes off the
-    quadric.
+    quadric. The rows are at most ``FIT_MAX_SAMPLES`` of the finite samples, evenly in time
+    (:func:`evenly_in_time`); the residual is over all of them.
 
     Parameters
     ----------
@@ -256,9 +288,10 @@ def fit_ellipsoid(xyz: np.ndarray, check: bool = True, up: np.ndarray | None = N
         raise CalibrationError(f"a quadric has 9 unknowns: {len(x)} samples cannot determine it")
     # Centre and scale the data first: the normal equations of raw µT values are badly
     # conditioned (x^2 ~ 2500 beside 2x ~ 100), and the fit is invariant to this change of units.
-    mu = x.mean(axis=0)
-    s = float(np.sqrt(np.mean(np.sum((x - mu) ** 2, axis=1))))
-    y = (x - mu) / s
+    xs = evenly_in_time(x)
+    mu = xs.mean(axis=0)
+    s = float(np.sqrt(np.mean(np.sum((xs - mu) ** 2, axis=1))))
+    y = (xs - mu) / s
     X, Y, Z = y.T
     D = np.column_stack([X * X, Y * Y, Z * Z, 2 * X * Y, 2 * X * Z, 2 * Y * Z, 2 * X, 2 * Y, 2 * Z])
     v, *_ = np.linalg.lstsq(D, np.ones(len(y)), rcond=None)
@@ -364,11 +397,14 @@ def fit_horizontal(xyz: np.ndarray, up: np.ndarray, check: bool = True) -> Horiz
     a /= np.linalg.norm(a)
     basis = np.column_stack([a, np.cross(n, a)])
     p = x @ basis
-    mu = p.mean(axis=0)
-    s = float(np.sqrt(np.mean(np.sum((p - mu) ** 2, axis=1))))
+    # The conic is fitted to at most FIT_MAX_SAMPLES samples evenly in time; the sectors and the
+    # residual below are over all of them.
+    ps = evenly_in_time(p)
+    mu = ps.mean(axis=0) if len(ps) else np.zeros(2)
+    s = float(np.sqrt(np.mean(np.sum((ps - mu) ** 2, axis=1)))) if len(ps) else 0.0
     if len(x) < 5 or s == 0:
         raise CalibrationError("too few samples for a 2-D fit")
-    q = (p - mu) / s
+    q = (ps - mu) / s
     X, Y = q.T
     D = np.column_stack([X * X, Y * Y, 2 * X * Y, 2 * X, 2 * Y])
     v, *_ = np.linalg.lstsq(D, np.ones(len(q)), rcond=None)
@@ -381,8 +417,7 @@ def fit_horizontal(xyz: np.ndarray, up: np.ndarray, check: bool = True) -> Horiz
         raise CalibrationError(f"the fitted conic is not an ellipse: {cov.describe()}")
     radii = s / np.sqrt(evals)
     c_plane = mu + s * c
-    ang = np.arctan2(*(p - c_plane).T[::-1])
-    sectors = len(np.unique(np.floor((ang + np.pi) / (2 * np.pi) * 24).astype(int) % 24)) / 24.0
+    sectors = _sector_share(np.arctan2(*(p - c_plane).T[::-1]))
     cov.sectors_2d = sectors
     W = evecs @ np.diag(1.0 / radii) @ evecs.T
     res = float(np.sqrt(np.mean((np.linalg.norm((p - c_plane) @ W.T, axis=1) - 1.0) ** 2)))
@@ -761,7 +796,8 @@ def platform_calibrated(mag) -> str:
     return ""
 
 
-def choose_calibration(walk, calibration_walk=None, model: ModelField | None = None) -> Calibration:
+def choose_calibration(walk, calibration_walk=None, model: ModelField | None = None,
+                       up: np.ndarray | None = None) -> Calibration:
     """Pick the calibration for a walk: 3-D, 2-D or none, with the reason.
 
     Tried in order: a 3-D ellipsoid on the calibration log, a 3-D ellipsoid on the walk itself, a
@@ -778,6 +814,9 @@ def choose_calibration(walk, calibration_walk=None, model: ModelField | None = N
         A separate calibration log (figure-eight waving).
     model : ModelField, optional
         Sets the corrected sphere's radius to the model's field strength.
+    up : ndarray, shape (n, 3), optional
+        Unit up vectors at the walk's magnetometer times, ``tilt_up(walk, walk.mag.t)[0]``; given
+        by :func:`compass_heading`, which needs them anyway, so they are not computed twice.
     """
     xyz = walk.mag.xyz
     radius = model.total_uT if model is not None else None
@@ -797,7 +836,8 @@ def choose_calibration(walk, calibration_walk=None, model: ModelField | None = N
                       + ("; " + "; ".join(notes) if notes else ""))
         return True
 
-    up, _ = tilt_up(walk, walk.mag.t)
+    if up is None:
+        up, _ = tilt_up(walk, walk.mag.t)
     if calibration_walk is not None and calibration_walk.mag is not None:
         try:
             up_c, _ = tilt_up(calibration_walk, calibration_walk.mag.t)
@@ -1028,7 +1068,7 @@ def compass_heading(walk, calibration_walk=None, method: str = "default") -> Com
             m = np.asarray(xyz, dtype=float)
             mag_deg = heading_from_field(m)
         else:
-            cal = choose_calibration(walk, calibration_walk, model)
+            cal = choose_calibration(walk, calibration_walk, model, up)
             m = cal.apply(xyz)
             mag_deg = heading_from_field(m, up)
             cal.reason += f"; tilt: {tilt_note}"

@@ -60,3 +60,42 @@ def test_gpx_without_start_time_has_no_times(tmp_path):
     export.write_gpx(p, {"a": (np.array([1.0, 1.1]), np.array([2.0, 2.1]), np.array([0.0, 1.0]))})
     back = export.read_gpx(p)
     assert back["a"][2] == [None, None]
+
+
+def test_gpx_written_as_one_string_matches_gpxpys_document(tmp_path):
+    # The vectorised writer and gpxpy's object-per-point document parse back the same.
+    import gpxpy
+
+    L = _layers(2, n=500)
+    L["empty"] = (np.array([np.nan]), np.array([1.0]), np.array([0.0]))
+    t0 = datetime(2015, 5, 21, 3, 11, 3, 250000, tzinfo=timezone.utc)
+    p = tmp_path / "t.gpx"
+    assert export.write_gpx(p, L, start_utc=t0, name="walk & 'friends' <1>") == 1000
+    ours = gpxpy.parse(p.read_text(encoding="utf-8"))
+    ref = gpxpy.parse(export.to_gpx(L, start_utc=t0, name="walk & 'friends' <1>").to_xml(version="1.1"))
+    assert ours.name == ref.name == "walk & 'friends' <1>" and ours.creator == "walktraj"
+    assert [tr.name for tr in ours.tracks] == [tr.name for tr in ref.tracks] == list(L)
+    for a, b in zip(ours.tracks, ref.tracks):
+        pa, pb = a.segments[0].points, b.segments[0].points
+        assert len(pa) == len(pb)
+        assert all(x.latitude == y.latitude and x.longitude == y.longitude and x.time == y.time
+                   for x, y in zip(pa, pb))
+
+
+def test_gpx_times_of_a_non_utc_start_are_written_in_utc(tmp_path):
+    from datetime import timedelta
+
+    sydney = timezone(timedelta(hours=10))
+    p = tmp_path / "t.gpx"
+    export.write_gpx(p, {"a": (np.array([1.0, 1.1]), np.array([2.0, 2.1]), np.array([0.0, 0.5]))},
+                     start_utc=datetime(2015, 5, 21, 13, 11, 3, tzinfo=sydney))
+    assert "<time>2015-05-21T03:11:03.500000Z</time>" in p.read_text()
+    back = export.read_gpx(p)
+    assert back["a"][2][0] == datetime(2015, 5, 21, 3, 11, 3, tzinfo=timezone.utc)
+
+
+def test_gpx_track_name_is_escaped_and_parses_back(tmp_path):
+    p = tmp_path / "t.gpx"
+    export.write_gpx(p, {"EKF <&> \"fused\"": (np.array([1.0, 1.1]), np.array([2.0, 2.1]))})
+    assert "<&>" not in p.read_text()
+    assert list(export.read_gpx(p)) == ["EKF <&> \"fused\""]

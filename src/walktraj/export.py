@@ -1,10 +1,12 @@
-"""Tracks to files: GeoJSON (RFC 7946) and GPX 1.1 (gpxpy).
+"""Tracks to files: GeoJSON (RFC 7946) and GPX 1.1.
 
 Layers are ``{label: (lat, lon)}`` or ``{label: (lat, lon, t_s)}`` (degrees, degrees, seconds from
 the walk's first sample). Non-finite points are dropped and counted (returned), never silently.
 GeoJSON: one LineString Feature per layer, coordinates ``[lon, lat]`` rounded to 1e-7 degrees
 (about 1 cm), times in the ``t_s`` property. GPX: one track per layer; with ``start_utc`` each point
-gets its absolute time, otherwise no time (GPX times are absolute).
+gets its absolute time, otherwise no time (GPX times are absolute). The GPX file is written as one
+string built from whole arrays (:func:`gpx_xml`), not through gpxpy's one object per point (16k
+points: 0.5 s); :func:`to_gpx` still gives a gpxpy object and :func:`read_gpx` reads with gpxpy.
 """
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ import json
 from datetime import datetime, timedelta, timezone
 from pathlib import Path
 from typing import Mapping
+from xml.sax.saxutils import escape
 
 import numpy as np
 
@@ -108,11 +111,69 @@ def to_gpx(layers: Mapping[str, tuple], start_utc: datetime | None = None, name:
     return g
 
 
+_GPX_HEAD = ('<?xml version="1.0" encoding="UTF-8"?>\n'
+             '<gpx xmlns="http://www.topografix.com/GPX/1/1" '
+             'xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" '
+             'xsi:schemaLocation="http://www.topografix.com/GPX/1/1 http://www.topografix.com/GPX/1/1/gpx.xsd" '
+             'version="1.1" creator="walktraj">\n')
+
+
+def _utc_naive(when: datetime) -> datetime:
+    """``when`` in UTC without tzinfo (a naive datetime is taken as UTC already)."""
+    return when if when.tzinfo is None else when.astimezone(timezone.utc).replace(tzinfo=None)
+
+
+def gpx_xml(layers: Mapping[str, tuple], start_utc: datetime | None = None, name: str = "") -> tuple[str, int]:
+    """GPX 1.1 XML with one track (one segment) per layer, and the number of points in it.
+
+    The same document :func:`to_gpx` describes, built as one string: each layer's points are
+    formatted by a single ``%`` over a repeated template, and the times by numpy's
+    ``datetime64`` (microseconds, UTC, ``Z``), so the cost is C loops over arrays.
+
+    Parameters
+    ----------
+    layers : mapping of str to (lat, lon) or (lat, lon, t_s)
+        Degrees, degrees, seconds from t = 0.
+    start_utc : datetime, optional
+        Absolute time of t = 0 (naive = UTC); points get times only when it and ``t_s`` are known.
+    name : str
+        The GPX's name (XML-escaped, as the track names).
+
+    Returns
+    -------
+    xml : str
+    points : int
+    """
+    parts, total = [_GPX_HEAD], 0
+    if name:
+        parts.append(f"  <metadata>\n    <name>{escape(str(name))}</name>\n  </metadata>\n")
+    t0 = None if start_utc is None else np.datetime64(_utc_naive(start_utc), "us")
+    for label, v in layers.items():
+        lat, lon, t, _ = _layer(v)
+        n = len(lat)
+        total += n
+        parts.append(f"  <trk>\n    <name>{escape(str(label))}</name>\n    <trkseg>\n")
+        if n:
+            ll = np.column_stack([np.round(lat, DECIMALS), np.round(lon, DECIMALS)])
+            if t is not None and t0 is not None:
+                when = t0 + np.round(t * 1e6).astype(np.int64).astype("timedelta64[us]")
+                iso = np.datetime_as_string(when, unit="us")
+                vals = [x for row in zip(ll[:, 0].tolist(), ll[:, 1].tolist(), iso.tolist()) for x in row]
+                tpl = '      <trkpt lat="%.7f" lon="%.7f">\n        <time>%sZ</time>\n      </trkpt>\n'
+            else:
+                vals = ll.ravel().tolist()
+                tpl = '      <trkpt lat="%.7f" lon="%.7f"></trkpt>\n'
+            parts.append((tpl * n) % tuple(vals))
+        parts.append("    </trkseg>\n  </trk>\n")
+    parts.append("</gpx>\n")
+    return "".join(parts), total
+
+
 def write_gpx(path, layers: Mapping[str, tuple], start_utc: datetime | None = None, name: str = "") -> int:
-    """Write :func:`to_gpx` as GPX 1.1 XML; returns the number of points written."""
-    g = to_gpx(layers, start_utc, name)
-    Path(path).write_text(g.to_xml(version="1.1"), encoding="utf-8")
-    return sum(len(s.points) for tr in g.tracks for s in tr.segments)
+    """Write :func:`gpx_xml` (GPX 1.1) to ``path`` (UTF-8); returns the number of points written."""
+    xml, n = gpx_xml(layers, start_utc, name)
+    Path(path).write_text(xml, encoding="utf-8")
+    return n
 
 
 def read_gpx(path) -> dict[str, tuple[np.ndarray, np.ndarray, list]]:

@@ -133,3 +133,66 @@ def test_types_mixed_inside_a_chunk_fall_back_to_the_whole_file_reader(tmp_path,
         common.read_csv_streamed(p, lambda c: c.split("(")[0] in COLUMNS, chunk_rows=32768)
     whole, chunked = load_both(monkeypatch, p, chunk_rows=32768)
     assert whole.meta == chunked.meta and whole.meta.device == "walktraj_sim"
+
+
+def _random_csv(rng, nfields, padded):
+    """Lines of 1..nfields+1 fields, some empty, some (when ``padded``) starting with a space or tab."""
+    cells = ["", "1", "2.5", "abc"] + ([" 7", "\tx"] if padded else [])
+    lines = []
+    for _ in range(int(rng.integers(1, 40))):
+        k = int(rng.choice([nfields] * 5 + [max(1, nfields - 1), nfields + 1, 1]))
+        lines.append(",".join(str(rng.choice(cells)) for _ in range(k)))
+    return "\n".join(lines) + str(rng.choice(["", "\n"]))
+
+
+@pytest.mark.parametrize("block", [1, 2, 3, 7, 64, 4096])
+def test_field_scan_matches_counting_line_by_line(tmp_path, block):
+    # seeded random files; every block size so that lines and "sep + space" pairs straddle blocks
+    rng = np.random.default_rng(block)
+    p = tmp_path / "f.csv"
+    seen = set()
+    for trial in range(150):
+        nf = int(rng.integers(1, 7))
+        text = _random_csv(rng, nf, padded=trial % 3 == 0)
+        p.write_text(text)
+        lines = text.split("\n")
+        too_many = any(line.count(",") > nf - 1 for line in lines)
+        padded = any(f[:1] in (" ", "\t") for line in lines for f in line.split(","))
+        got = common.scan_fields(p, ",", nf, block_bytes=block)
+        assert (got.quoted, got.too_many, got.padded) == (False, too_many, padded)
+        seen.add((too_many, padded))
+    assert len(seen) == 4  # every combination occurred
+
+
+def test_field_scan_reports_quotes(tmp_path):
+    p = tmp_path / "q.csv"
+    p.write_text('a,b\n1,"2,3"\n')
+    assert common.scan_fields(p, ",", 2).quoted
+
+
+def _edit_rows(p, column, value, rows):
+    lines = p.read_text().split("\n")
+    i = lines[0].split(",").index(column)
+    for r in rows:
+        cells = lines[r].split(",")
+        cells[i] = value(cells[i])
+        lines[r] = ",".join(cells)
+    p.write_text("\n".join(lines))
+
+
+@pytest.mark.parametrize("edit", ["padded", "quoted"])
+def test_padded_or_quoted_fields_give_the_whole_file_walk(tmp_path, monkeypatch, edit):
+    # the fast path parses without skipinitialspace and counts separators; a space after a
+    # separator or a quoted field makes it parse again the careful way, with the same result
+    p = short_log(tmp_path, "v5", 5.0)
+    if edit == "padded":
+        _edit_rows(p, "accelerometerAccelerationX(G)", lambda v: " " + v, range(5, 60))
+        _edit_rows(p, "deviceID(txt)", lambda v: "  " + v, range(1, 30))
+    else:
+        _edit_rows(p, "deviceID(txt)", lambda v: f'"{v}"', range(1, 30))
+    scan = common.scan_fields(p, ",", 82)
+    assert (scan.padded, scan.quoted) == (edit == "padded", edit == "quoted")
+    whole, chunked = load_both(monkeypatch, p, chunk_rows=16)
+    a, b = walk_arrays(whole), walk_arrays(chunked)
+    assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
+    assert whole.meta == chunked.meta and whole.meta.device == "walktraj_sim"

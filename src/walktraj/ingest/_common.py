@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import io
+import threading
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -373,41 +375,72 @@ STREAM_CHUNK_ROWS = 32768
 def read_csv_streamed(path, keep, *, sep: str = ",", chunk_rows: int | None = None):
     """A CSV's kept columns, parsed in chunks from the file, as :func:`read_csv_text` would give them.
 
-    Every column is tokenised (so a row with too many fields still fails: ``usecols`` would
-    silently accept it), but only the columns ``keep(name)`` selects are held, and no copy of the
-    file is made. Only the happy path is handled here: the caller falls back to
-    :func:`read_csv_text` on ``None`` or on any exception, so bad input gets exactly that reader's
-    errors and repairs.
+    From a path, pandas converts only the columns ``keep(name)`` selects (``usecols``), while a
+    second thread counts every line's separators (:func:`scan_fields`): ``usecols`` alone would
+    silently accept a row with too many fields, which the whole-file reader rejects. A file with
+    quotes (a separator may sit inside a field) and an open file (a zip member) have every column
+    tokenised and converted instead, keeping the selected ones. No copy of the file is made. Only
+    the happy path is handled here: the caller falls back to :func:`read_csv_text` on ``None`` or
+    on any exception, so bad input gets exactly that reader's errors and repairs.
 
     Returns
     -------
     (DataFrame, list of str) or None
         The kept columns (index = data row number) and the names of all columns; None when the
         file does not end in a newline (a possibly cut-off last line, repaired by the whole-file
-        reader), has no data row, or a kept column's type differs between chunks in a way only a
-        whole-column parse settles.
+        reader), has no data row, has a row with more fields than the header, or a kept column's
+        type differs between chunks in a way only a whole-column parse settles.
     """
+    kw = dict(sep=sep, skipinitialspace=True, low_memory=True, chunksize=chunk_rows or STREAM_CHUNK_ROWS)
     if hasattr(path, "read"):  # an open binary file (a zip member): its end is known once read
         src = _LastByte(path)
-    else:
-        src = Path(path)
-        with open(src, "rb") as f:
-            f.seek(-1, 2)
-            if f.read(1) != b"\n":
-                return None
+        got = _read_chunks(src, keep, None, encoding="utf-8-sig", **kw)
+        return got if got is not None and src.last == b"\n" else None
+    src = Path(path)
+    with open(src, "rb") as f:
+        f.seek(-1, 2)
+        if f.read(1) != b"\n":
+            return None
+    # From a path, "utf-8" lets pandas hand the bytes to its C reader undecoded (it skips a BOM
+    # itself); "utf-8-sig" would route them through a TextIOWrapper.
+    names = [str(c) for c in pd.read_csv(src, nrows=0, sep=sep, skipinitialspace=True, encoding="utf-8").columns]
+    if len(sep) != 1 or not names:
+        return _read_chunks(src, keep, None, encoding="utf-8", **kw)
+    scanned: dict = {}
+    # numpy and file reads release the GIL, so the scan runs beside pandas' C reader
+    scanner = threading.Thread(target=lambda: scanned.update(r=scan_fields(src, sep, len(names))), daemon=True)
+    scanner.start()
+    cols = [i for i, n in enumerate(names) if keep(n)]
+    try:
+        # skipinitialspace costs ~30 % of the parse; it only matters when a field starts with a
+        # space or tab, which the scan reports (the file is then parsed again with it)
+        got = _read_chunks(src, keep, cols, encoding="utf-8", **{**kw, "skipinitialspace": False})
+    finally:
+        scanner.join()
+    scan = scanned.get("r")
+    if scan is None:  # the scan failed (it cannot, short of a read error): let the caller decide
+        return None
+    if scan.quoted:  # separators cannot be counted: every column is tokenised
+        return _read_chunks(src, keep, None, encoding="utf-8", **kw)
+    if scan.too_many:
+        return None
+    if scan.padded:
+        got = _read_chunks(src, keep, cols, encoding="utf-8", **kw)
+    if got is None:
+        return None
+    return got[0], names
+
+
+def _read_chunks(src, keep, usecols, **kw):
+    """The kept columns of a chunked ``read_csv`` joined (see :func:`read_csv_streamed`)."""
     parts: dict[str, list] = {}
     names = None
-    # From a path, "utf-8" lets pandas hand the bytes to its C reader undecoded (it skips a BOM
-    # itself); "utf-8-sig" routes them through a TextIOWrapper. low_memory converts each chunk
-    # in sub-chunks (~0.4 s faster on the one-hour log); a column whose sub-chunks disagree in
-    # type comes out as objects with a DtypeWarning, made an error here so that the whole-file
-    # reader infers it instead.
-    kw = dict(sep=sep, skipinitialspace=True, low_memory=True,
-              encoding="utf-8-sig" if isinstance(src, _LastByte) else "utf-8",
-              chunksize=chunk_rows or STREAM_CHUNK_ROWS)
+    # low_memory converts each chunk in sub-chunks (~0.4 s faster on the one-hour log); a column
+    # whose sub-chunks disagree in type comes out as objects with a DtypeWarning, made an error
+    # here so that the whole-file reader infers it instead.
     with warnings.catch_warnings():
         warnings.simplefilter("error", pd.errors.DtypeWarning)
-        with pd.read_csv(src, **kw) as reader:
+        with pd.read_csv(src, usecols=usecols, **kw) as reader:
             for ch in reader:
                 if names is None:
                     names = [str(c) for c in ch.columns]
@@ -416,7 +449,7 @@ def read_csv_streamed(path, keep, *, sep: str = ",", chunk_rows: int | None = No
                     col = ch[c]  # a numpy column as its ndarray (a view), an extension one as its array
                     lst.append(col.to_numpy() if isinstance(col.dtype, np.dtype) else col.array)
                 del ch
-    if names is None or (isinstance(src, _LastByte) and src.last != b"\n"):
+    if names is None:
         return None
     data = {}
     for c in list(parts):
@@ -425,6 +458,77 @@ def read_csv_streamed(path, keep, *, sep: str = ",", chunk_rows: int | None = No
             return None
         data[c] = arr
     return pd.DataFrame(data, copy=False), names
+
+
+#: Bytes per block of :func:`scan_fields` (its transients are a few times this).
+COUNT_BLOCK_BYTES = 4 << 20
+
+
+@dataclass(frozen=True)
+class FieldScan:
+    """What :func:`scan_fields` found in a file.
+
+    Attributes
+    ----------
+    quoted : bool
+        A double quote occurs (a quoted field may hold the separator: counts are not meaningful).
+    too_many : bool
+        Some line has more fields than the header.
+    padded : bool
+        Some field starts with a space or tab (``skipinitialspace`` changes the parse).
+    """
+
+    quoted: bool
+    too_many: bool
+    padded: bool
+
+
+def scan_fields(path, sep: str, nfields: int, block_bytes: int | None = None) -> FieldScan:
+    """Count a file's separators per line (vectorised, block by block) and look for padded fields.
+
+    Parameters
+    ----------
+    path : path-like
+    sep : str
+        One-character field separator.
+    nfields : int
+        Fields in the header.
+    block_bytes : int, optional
+        Bytes read at a time (default :data:`COUNT_BLOCK_BYTES`).
+    """
+    bs = block_bytes or COUNT_BLOCK_BYTES
+    buf = bytearray(bs)
+    view = memoryview(buf)
+    code = ord(sep)
+    carry = 0  # separators of the line that runs on into the next block
+    prev = 10  # the byte before the block (the file starts a line)
+    too_many = padded = False
+    with open(path, "rb", buffering=0) as f:
+        while True:
+            n = f.readinto(buf)
+            if not n:
+                break
+            if buf.find(b'"', 0, n) >= 0:
+                return FieldScan(True, False, False)
+            b = np.frombuffer(view[:n], dtype=np.uint8)
+            seps = np.flatnonzero(b == code)
+            ends = np.flatnonzero(b == 10)
+            # a field starts right after a separator or a line end (or the block's start)
+            starts = np.concatenate((seps, ends)) + 1
+            starts = starts[starts < n]
+            first = b[starts]
+            padded = padded or bool(((first == 32) | (first == 9)).any()) or (prev in (code, 10) and b[0] in (32, 9))
+            prev = int(b[-1])
+            if len(ends) == 0:
+                carry += len(seps)
+                continue
+            # separators before each line end, minus those before the previous one: per line
+            upto = np.searchsorted(seps, ends)
+            per_line = np.diff(upto, prepend=0)
+            per_line[0] += carry
+            too_many = too_many or bool(per_line.max() > nfields - 1)
+            carry = len(seps) - int(upto[-1])
+    return FieldScan(False, too_many or carry > nfields - 1, padded)
 
 
 class _LastByte(io.RawIOBase):

@@ -149,6 +149,49 @@ def test_rts_smoother_of_a_constant_is_the_mean_of_all_measurements():
     assert np.allclose(Ps[:, 0, 0], 1.0 / 50, rtol=1e-9)
 
 
+def test_rts_smoother_equals_the_batch_least_squares_posterior():
+    # a linear Gaussian chain with time-varying F and Q (3 states, 1 of 3 measured per step): the
+    # RTS states and variances equal the posterior of all states at once (weighted least squares)
+    rng = np.random.default_rng(11)
+    T, n = 40, 3
+    F = np.eye(n) + 0.1 * rng.normal(size=(T, n, n))
+    Qs = [(lambda a: a @ a.T + 0.01 * np.eye(n))(0.2 * rng.normal(size=(n, n))) for _ in range(T)]
+    H, R = np.array([[1.0, 0.5, 0.0]]), np.array([[0.3]])
+    m0, P0 = np.zeros(n), np.eye(n)
+    y = rng.normal(size=(T, 1))
+    x_p, P_p, x_f, P_f = (np.empty((T, n)), np.empty((T, n, n)), np.empty((T, n)), np.empty((T, n, n)))
+    x, P = m0, P0
+    for k in range(T):
+        if k:
+            x, P = F[k] @ x, F[k] @ P @ F[k].T + Qs[k]
+        x_p[k], P_p[k] = x, P
+        K = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
+        x, P = x + K @ (y[k] - H @ x), (np.eye(n) - K @ H) @ P
+        x_f[k], P_f[k] = x, P
+    xs, Ps = fusion.rts_smooth(x_f, P_f, x_p, P_p, F)
+    # batch: residuals x_0 - m0, x_k - F_k x_{k-1}, y_k - H x_k, each whitened by its covariance
+    rows, rhs = [], []
+
+    def add(block_cols, cov, target):
+        W = np.linalg.cholesky(np.linalg.inv(cov)).T
+        A = np.zeros((len(target), T * n))
+        for j, B in block_cols:
+            A[:, j * n:(j + 1) * n] = B
+        rows.append(W @ A)
+        rhs.append(W @ target)
+
+    add([(0, np.eye(n))], P0, m0)
+    for k in range(1, T):
+        add([(k, np.eye(n)), (k - 1, -F[k])], Qs[k], np.zeros(n))
+    for k in range(T):
+        add([(k, H)], R, y[k])
+    A, b = np.vstack(rows), np.concatenate(rhs)
+    cov = np.linalg.inv(A.T @ A)
+    mean = cov @ A.T @ b
+    assert np.allclose(xs.ravel(), mean, atol=1e-9)
+    assert np.allclose(np.diagonal(Ps, axis1=1, axis2=2).ravel(), np.diag(cov), atol=1e-9)
+
+
 def test_smoothed_ekf_beats_gauss_markov_gps(walk):
     # GPS whose error is first-order Gauss-Markov (tau 30 s, 4 m per axis), as a real receiver's
     # drifts: the smoothed track's RMSE is well under the fixes', and under the forward filter's

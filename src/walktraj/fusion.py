@@ -34,6 +34,7 @@ chi-square test (99.9 %). ``ekf(..., smooth=True)`` adds a Rauch-Tung-Striebel b
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -548,31 +549,41 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
     H_g = np.zeros((2, NX))
     H_g[0, 0] = H_g[0, 5] = H_g[1, 1] = H_g[1, 6] = 1.0
     I = np.eye(NX)
-    t_prev = inp.t[i_start - 1] if i_start > 0 else inp.t[0]
-    for k in range(i_start, k_end):
-        dt = inp.t[k] - t_prev
-        t_prev = inp.t[k]
-        d = inp.d_m[k]
-        dh = inp.dh_rad[k]
+    F = I.copy()
+    Q = np.zeros((NX, NX))
+    two_pi = 2.0 * math.pi
+    # per-event values as Python floats: scalar arithmetic on them is several times faster than
+    # on numpy scalars, and this loop runs once per step, fix and compass sample
+    sl = slice(i_start, k_end)
+    t_all, d_all, dh_all = inp.t[sl].tolist(), inp.d_m[sl].tolist(), inp.dh_rad[sl].tolist()
+    fix = (np.isfinite(inp.gps_e[sl]) & ~np.asarray(inp.gps_withheld[sl], dtype=bool)).tolist()
+    ge_all, gn_all, gsd_all = inp.gps_e[sl].tolist(), inp.gps_n[sl].tolist(), inp.gps_sd[sl].tolist()
+    comp_all = inp.compass_rad[sl].tolist()
+    t_prev = float(inp.t[i_start - 1] if i_start > 0 else inp.t[0])
+    for j in range(n_out):
+        tk = t_all[j]
+        dt = tk - t_prev
+        t_prev = tk
+        d = d_all[j]
+        dh = dh_all[j]
         # --- predict
-        e, nn, h, b, s, ge, gn, co = x
+        e, nn, h, b, s, ge, gn, co = x.tolist()
         dth = dh - b * dt
         hm = h + 0.5 * dth
-        sh, ch = np.sin(hm), np.cos(hm)
+        sh, ch = math.sin(hm), math.cos(hm)
         # the GPS error decays towards zero with its correlation time (first-order Gauss-Markov)
-        phi = np.exp(-dt / q.gps_tau_s)
-        x = np.array([e + s * d * sh, nn + s * d * ch, h + dth, b, s, phi * ge, phi * gn, co])
-        F = I.copy()
-        F[0, 2] = s * d * ch
-        F[0, 3] = -0.5 * dt * s * d * ch
+        phi = math.exp(-dt / q.gps_tau_s)
+        sd_ = s * d
+        x = np.array([e + sd_ * sh, nn + sd_ * ch, h + dth, b, s, phi * ge, phi * gn, co])
+        F[0, 2] = sd_ * ch
+        F[0, 3] = -0.5 * dt * sd_ * ch
         F[0, 4] = d * sh
-        F[1, 2] = -s * d * sh
-        F[1, 3] = 0.5 * dt * s * d * sh
+        F[1, 2] = -sd_ * sh
+        F[1, 3] = 0.5 * dt * sd_ * sh
         F[1, 4] = d * ch
         F[2, 3] = -dt
         F[5, 5] = F[6, 6] = phi
         var_d = (q.step_frac * d) ** 2
-        Q = np.zeros((NX, NX))
         Q[0, 0] = var_d * sh * sh + q_p * dt
         Q[1, 1] = var_d * ch * ch + q_p * dt
         Q[0, 1] = Q[1, 0] = var_d * sh * ch
@@ -583,32 +594,38 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
         Q[7, 7] = q_c * dt
         P = F @ P @ F.T + Q
         if smooth:
-            XP[k - i_start], PP[k - i_start], FF[k - i_start] = x, P, F
+            XP[j], PP[j], FF[j] = x, P, F
         # --- GPS update: the fix is the position plus the correlated GPS error plus white noise
-        if np.isfinite(inp.gps_e[k]) and not inp.gps_withheld[k]:
+        if fix[j]:
             # the correlated error's size follows the accuracy the receiver reports now
-            new_sig, w_k = split(inp.gps_sd[k])
+            new_sig, w_k = split(gsd_all[j])
             if new_sig > sig_g:  # a worse fix: the error may already be that large
                 P[5, 5] += new_sig ** 2 - sig_g ** 2
                 P[6, 6] += new_sig ** 2 - sig_g ** 2
             sig_g = new_sig
-            y = np.array([inp.gps_e[k] - x[0] - x[5], inp.gps_n[k] - x[1] - x[6]])
-            PH = P @ H_g.T
-            S = H_g @ PH + np.eye(2) * w_k ** 2
-            Si = np.linalg.inv(S)
-            if y @ Si @ y <= GATE_GPS:
-                K = PH @ Si
-                x = x + K @ y
-                P = (I - K @ H_g) @ P
+            y0 = ge_all[j] - x[0] - x[5]
+            y1 = gn_all[j] - x[1] - x[6]
+            PH = P[:, [0, 1]] + P[:, [5, 6]]  # P H^T for H = [I2 0 0 I2 0]
+            s00 = PH[0, 0] + PH[5, 0] + w_k * w_k
+            s01 = PH[0, 1] + PH[5, 1]
+            s10 = PH[1, 0] + PH[6, 0]
+            s11 = PH[1, 1] + PH[6, 1] + w_k * w_k
+            det = s00 * s11 - s01 * s10
+            i00, i01, i10, i11 = s11 / det, -s01 / det, -s10 / det, s00 / det  # S^-1, closed form
+            if y0 * (i00 * y0 + i01 * y1) + y1 * (i10 * y0 + i11 * y1) <= GATE_GPS:
+                K = PH @ np.array([[i00, i01], [i10, i11]])
+                x = x + K @ np.array([y0, y1])
+                P = P - K @ PH.T  # (I - K H) P, with H P = PH^T
                 used += 1
             else:
                 rej += 1
         # --- compass update
-        if np.isfinite(inp.compass_rad[k]):
+        c = comp_all[j]
+        if c == c:  # not NaN
             # the compass reads the phone's top: the walking heading plus the hand's offset
-            y = float(wrap180(np.degrees(inp.compass_rad[k] - x[2] - x[7])) * np.pi / 180.0)
-            PH = P @ H_c
-            S = H_c @ PH + r_c
+            y = (c - x[2] - x[7] + math.pi) % two_pi - math.pi
+            PH = P[:, 2] + P[:, 7]
+            S = PH[2] + PH[7] + r_c
             if y * y / S <= GATE_COMPASS:
                 K = PH / S
                 x = x + K * y
@@ -617,10 +634,13 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
             else:
                 crej += 1
         P = 0.5 * (P + P.T)
-        X[k - i_start] = x
-        PD[k - i_start] = np.diag(P)
+        X[j] = x
         if PA is not None:
-            PA[k - i_start] = P
+            PA[j] = P
+        else:
+            PD[j] = P.diagonal()
+    if PA is not None:
+        PD = np.diagonal(PA, axis1=1, axis2=2).copy()
     res = EKFResult(inp.t[i_start:k_end], X, PD, used, rej, cused, crej, P, PA if keep_cov else None)
     if smooth and n_out > 1:
         xs, Ps = rts_smooth(X, PA, XP, PP, FF)
@@ -645,10 +665,15 @@ def rts_smooth(x_f, P_f, x_p, P_p, F):
     """
     xs = np.array(x_f, dtype=float)
     Ps = np.array(P_f, dtype=float)
+    if len(xs) < 2:
+        return xs, Ps
+    # the gains do not depend on the backward pass: one batched solve for all of them
+    # (C_k^T = P_p[k+1]^-T (P_f[k] F[k+1]^T)^T, P_p symmetric)
+    C = np.swapaxes(np.linalg.solve(np.swapaxes(P_p[1:], 1, 2), F[1:] @ np.swapaxes(P_f[:-1], 1, 2)), 1, 2)
     for k in range(len(xs) - 2, -1, -1):
-        C = np.linalg.solve(P_p[k + 1].T, (P_f[k] @ F[k + 1].T).T).T
-        xs[k] = x_f[k] + C @ (xs[k + 1] - x_p[k + 1])
-        Ps[k] = P_f[k] + C @ (Ps[k + 1] - P_p[k + 1]) @ C.T
+        Ck = C[k]
+        xs[k] = x_f[k] + Ck @ (xs[k + 1] - x_p[k + 1])
+        Ps[k] = P_f[k] + Ck @ (Ps[k + 1] - P_p[k + 1]) @ Ck.T
     return xs, Ps
 
 

@@ -889,6 +889,32 @@ class WalkSources:
     notes: list = field(default_factory=list)
 
 
+def _start(fn):
+    """``fn()`` running in a thread; ``.result()`` waits for it (and raises what it raised)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    pool = ThreadPoolExecutor(1)
+    fut = pool.submit(fn)
+    pool.shutdown(wait=False)
+    return fut
+
+
+def _compasses(walk, compass_calibration, thesis: bool):
+    """The default and (``thesis``) the thesis compass of a walk, and notes on any refused."""
+    from . import magnetometer
+
+    notes, out = [], []
+    for method, wanted in (("default", True), ("thesis", thesis)):
+        c = None
+        if wanted:
+            try:
+                c = magnetometer.compass_heading(walk, compass_calibration, method)
+            except ValueError as e:  # a calibration refused (Chapter 3): reported, no compass
+                notes.append(f"compass ({method}) failed: {e}")
+        out.append(c)
+    return out[0], out[1], notes
+
+
 def prepare(walk, gyro_calibration=None, compass_calibration=None, thesis: bool = True) -> WalkSources:
     """Compute every source the fusion methods need, once per walk (steps, gyro, compasses, GPS).
 
@@ -911,6 +937,10 @@ def prepare(walk, gyro_calibration=None, compass_calibration=None, thesis: bool 
     else:
         gt = ge = gn = gacc = np.zeros(0)
         notes.append("no GPS fix: the track is on a local frame with an arbitrary origin")
+    # The compass is independent of the steps and the gyro: it runs in a second thread (numpy
+    # and scipy release the GIL in their array loops), which takes ~0.3 s off a one-hour log.
+    compass_job = _start(lambda: _compasses(walk, compass_calibration, thesis)) if (
+        walk.mag is not None and len(walk.mag) >= 10) else None
     res = st.detect_steps(walk, "default")
     # Weinberg lengths with K calibrated on the walk's own good GPS (its speed where logged),
     # else the default K: the EKF's step-scale state then only has to follow small changes.
@@ -928,15 +958,9 @@ def prepare(walk, gyro_calibration=None, compass_calibration=None, thesis: bool 
     tg, rate = vertical_rate(walk, bias)
     cum = cumulative_heading(tg, rate)
     comp = tcomp = None
-    if walk.mag is not None and len(walk.mag) >= 10:
-        try:
-            comp = magnetometer.compass_heading(walk, compass_calibration, "default")
-        except ValueError as e:  # a calibration refused (Chapter 3): reported, no compass
-            notes.append(f"compass (default) failed: {e}")
-        try:
-            tcomp = magnetometer.compass_heading(walk, compass_calibration, "thesis") if thesis else None
-        except ValueError as e:  # a calibration refused (Chapter 3): reported, no compass
-            notes.append(f"compass (thesis) failed: {e}")
+    if compass_job is not None:
+        comp, tcomp, compass_notes = compass_job.result()
+        notes += compass_notes
     else:
         notes.append("no magnetometer: no compass updates")
     h0, h0sd, h0src = initial_heading(walk, comp)

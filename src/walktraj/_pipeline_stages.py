@@ -56,9 +56,10 @@ def stage_steps(*, walk, options, out: Path, files: dict, layers: dict, gyro_cal
         layers["_sources"] = replace(src, step_lengths_m=lengths)
     speed = steps.step_speed(result, lengths) if result.count else np.zeros(0)
     p = out / "steps.csv"
+    # rounded first, then written by pandas' C float writer (a float_format formats each cell in Python)
     pd.DataFrame({"step": np.arange(1, result.count + 1), "t_s": result.times_s[:result.count],
                   "interval_s": result.intervals_s[:result.count], "length_m": lengths,
-                  "speed_mps": speed}).to_csv(p, index=False, float_format="%.3f")
+                  "speed_mps": speed}).round(3).to_csv(p, index=False)
     files["steps"] = str(p)
     layers["_steps"] = result
     return {"count": int(result.count), "method": result.method, "cadence_hz": float(result.cadence_hz),

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from walktraj._rows import dot_rows
 from walktraj.angles import angdiff, interp_angle, wrap360
 from walktraj.walk import G0
 
@@ -563,7 +564,7 @@ def compare_tilt(est: AttitudeEstimate, ref: AttitudeEstimate) -> dict:
     rr = interp_angle(est.t, ref.t, ref.roll_deg)
     rp = interp_angle(est.t, ref.t, ref.pitch_deg)
     u1, u2 = up_vector(est.roll_deg, est.pitch_deg), up_vector(rr, rp)
-    ang = np.degrees(np.arccos(np.clip(np.sum(u1 * u2, axis=1), -1.0, 1.0)))
+    ang = np.degrees(np.arccos(np.clip(dot_rows(u1, u2), -1.0, 1.0)))
     ang = ang[inside & np.isfinite(ang)]
     out["tilt_angle_rms_deg"] = float(np.sqrt(np.mean(ang ** 2))) if len(ang) else float("nan")
     out["tilt_angle_median_deg"] = float(np.median(ang)) if len(ang) else float("nan")

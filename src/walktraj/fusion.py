@@ -40,6 +40,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy import signal
 
+from ._rows import dot_rows
 from .angles import wrap180, wrap360
 from .geo import LocalPlane, destination_geodesic, destination_spherical
 from .track import Track
@@ -727,7 +728,7 @@ def vertical_rate(walk, bias_xyz=None) -> tuple[np.ndarray, np.ndarray]:
 
     g = walk.gyro.xyz - (0.0 if bias_xyz is None else np.asarray(bias_xyz, dtype=float))
     up = gravity_up(walk.accel.t, walk.accel.xyz, walk.gyro.t)
-    rate = -np.sum(g * up, axis=1)
+    rate = -dot_rows(g, up)
     return walk.gyro.t, np.nan_to_num(rate, nan=0.0)
 
 

@@ -31,6 +31,7 @@ from functools import lru_cache
 import numpy as np
 from scipy import integrate, ndimage, signal
 
+from ._rows import cross_rows, dot_rows, finite_rows, norm_rows
 from .angles import angdiff, interp_angle, wrap360
 from .attitude import thesis_tilt
 from .filters import thesis_program_filter
@@ -156,7 +157,7 @@ def coverage(xyz: np.ndarray) -> Coverage:
     Coverage
     """
     x = np.asarray(xyz, dtype=float)
-    x = x[np.isfinite(x).all(axis=1)]
+    x = x[finite_rows(x)]
     n = len(x)
     if n < 4:
         return Coverage(n, np.zeros(3), 0.0, np.array([0.0, 0.0, 1.0]), 0.0)
@@ -243,8 +244,8 @@ class EllipsoidFit:
 def attitude_spread_deg(up: np.ndarray) -> float:
     """90th percentile of the angle (degrees) between up directions ``up`` (n, 3) and their mean."""
     u = np.asarray(up, dtype=float)
-    u = u[np.isfinite(u).all(axis=1)]
-    u = u / np.linalg.norm(u, axis=1, keepdims=True)
+    u = u[finite_rows(u)]
+    u = u / norm_rows(u, keepdims=True)
     m = u.mean(axis=0)
     if np.linalg.norm(m) < 1e-9:
         return 180.0
@@ -278,7 +279,7 @@ def fit_ellipsoid(xyz: np.ndarray, check: bool = True, up: np.ndarray | None = N
     EllipsoidFit
     """
     x = np.asarray(xyz, dtype=float)
-    x = x[np.isfinite(x).all(axis=1)]
+    x = x[finite_rows(x)]
     cov = coverage(x)
     if up is not None:
         cov.attitude_spread_deg = attitude_spread_deg(up)
@@ -390,7 +391,7 @@ def fit_horizontal(xyz: np.ndarray, up: np.ndarray, check: bool = True) -> Horiz
     HorizontalFit
     """
     x = np.asarray(xyz, dtype=float)
-    x = x[np.isfinite(x).all(axis=1)]
+    x = x[finite_rows(x)]
     n = np.asarray(up, dtype=float)
     n = n / np.linalg.norm(n)
     a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
@@ -599,14 +600,14 @@ def gravity_up(t_acc: np.ndarray, acc: np.ndarray, t_out: np.ndarray,
     """
     t_acc = np.asarray(t_acc, dtype=float)
     a = np.asarray(acc, dtype=float)
-    ok = np.isfinite(a).all(axis=1)
+    ok = finite_rows(a)
     t_acc, a = t_acc[ok], a[ok]
     fs = 1.0 / float(np.median(np.diff(t_acc)))
     if cutoff_hz < 0.45 * fs and len(a) > 30:
         b, aa = signal.butter(2, cutoff_hz / (fs / 2))
         a = signal.filtfilt(b, aa, a, axis=0, padlen=min(3 * max(len(b), len(aa)) * 10, len(a) - 1))
     up = np.column_stack([np.interp(t_out, t_acc, a[:, k]) for k in range(3)])
-    return up / np.linalg.norm(up, axis=1, keepdims=True)
+    return up / norm_rows(up, keepdims=True)
 
 
 def tilt_up(walk, t_out: np.ndarray, cutoff_hz: float = GRAVITY_CUTOFF_HZ) -> tuple[np.ndarray, str]:
@@ -639,24 +640,24 @@ def tilt_up(walk, t_out: np.ndarray, cutoff_hz: float = GRAVITY_CUTOFF_HZ) -> tu
     """
     ta = np.asarray(walk.accel.t, dtype=float)
     a = np.asarray(walk.accel.xyz, dtype=float)
-    ok = np.isfinite(a).all(axis=1)
+    ok = finite_rows(a)
     ta, a = ta[ok], a[ok]
     fs = 1.0 / float(np.median(np.diff(ta)))
     low = gravity_up(ta, a, ta, cutoff_hz)
     how = f"accelerometer low-passed at {cutoff_hz:g} Hz (zero phase)"
     g = walk.gyro
     if g is not None and len(g) > 30 and cutoff_hz < 0.45 * fs:
-        gok = np.isfinite(g.xyz).all(axis=1)
+        gok = finite_rows(g.xyz)
         w = np.column_stack([np.interp(ta, g.t[gok], g.xyz[gok, k]) for k in range(3)])
         # Trapezoid rule: a rectangle sum lags half a sample (7 degrees of phase at 1.8 Hz, 50 Hz).
         theta = integrate.cumulative_trapezoid(w, ta, axis=0, initial=0.0)
         b, aa = signal.butter(2, cutoff_hz / (fs / 2), "high")
         theta = signal.filtfilt(b, aa, theta, axis=0, padlen=min(60, len(ta) - 1))
-        low = low - np.cross(theta, low)
-        low /= np.linalg.norm(low, axis=1, keepdims=True)
+        low = low - cross_rows(theta, low)
+        low /= norm_rows(low, keepdims=True)
         how += f", gyro above {cutoff_hz:g} Hz (complementary, zero phase)"
     up = np.column_stack([np.interp(t_out, ta, low[:, k]) for k in range(3)])
-    return up / np.linalg.norm(up, axis=1, keepdims=True), how
+    return up / norm_rows(up, keepdims=True), how
 
 
 def heading_from_field(m: np.ndarray, up: np.ndarray | None = None) -> np.ndarray:
@@ -683,11 +684,11 @@ def heading_from_field(m: np.ndarray, up: np.ndarray | None = None) -> np.ndarra
     if up is None:
         return wrap360(np.degrees(np.arctan2(-m[:, 0], m[:, 1])))
     u = np.broadcast_to(np.asarray(up, dtype=float), m.shape)
-    u = u / np.linalg.norm(u, axis=1, keepdims=True)
-    east = np.cross(m, u)
-    north = np.cross(u, east)
-    f = np.cross(u, np.broadcast_to([1.0, 0.0, 0.0], u.shape))
-    return wrap360(np.degrees(np.arctan2(np.sum(f * east, axis=1), np.sum(f * north, axis=1))))
+    u = u / norm_rows(u, keepdims=True)
+    east = cross_rows(m, u)
+    north = cross_rows(u, east)
+    f = cross_rows(u, np.broadcast_to([1.0, 0.0, 0.0], u.shape))
+    return wrap360(np.degrees(np.arctan2(dot_rows(f, east), dot_rows(f, north))))
 
 
 def thesis_tilt_heading(m: np.ndarray, roll_deg: np.ndarray, pitch_deg: np.ndarray) -> np.ndarray:
@@ -766,7 +767,7 @@ class Calibration:
 
 def _spread(xyz: np.ndarray) -> float:
     """Spread of the field strength (µT): its interquartile range (robust to disturbances)."""
-    f = np.linalg.norm(xyz, axis=1)
+    f = norm_rows(xyz)
     f = f[np.isfinite(f)]
     q1, q3 = np.percentile(f, [25, 75])
     return float(q3 - q1)
@@ -871,7 +872,7 @@ def choose_calibration(walk, calibration_walk=None, model: ModelField | None = N
                 # The ring cannot see the hard iron along the mean up axis, but a tilting phone
                 # leaks it into the horizontal. The model's vertical field pins it: the field's up
                 # component must be -down.
-                ok = np.isfinite(xyz).all(axis=1)
+                ok = finite_rows(xyz)
                 vert = np.sum((xyz[ok] - fit.center) * up[ok], axis=1) + model.down_uT
                 h_up = float(np.median(vert / (up[ok] @ fit.normal)))
                 fit.center = fit.center + h_up * fit.normal
@@ -912,8 +913,8 @@ def disturbance_flags(t: np.ndarray, m: np.ndarray, up: np.ndarray, ref_total_uT
     dip_deg : ndarray, shape (n,)
         Inclination (degrees, positive down).
     """
-    total = np.linalg.norm(m, axis=1)
-    dip = np.degrees(np.arcsin(np.clip(-np.sum(m * up, axis=1) / total, -1, 1)))
+    total = norm_rows(m)
+    dip = np.degrees(np.arcsin(np.clip(-dot_rows(m, up) / total, -1, 1)))
     k = max(1, int(round(window_s / float(np.median(np.diff(t)))))) | 1
     tot_s = ndimage.median_filter(total, size=k, mode="nearest")
     dip_s = ndimage.median_filter(dip, size=k, mode="nearest")
@@ -1081,10 +1082,10 @@ def compass_heading(walk, calibration_walk=None, method: str = "default") -> Com
         ref_total, ref_dip = (model.total_uT if cal.kind == "3-D" and method == "default" else None), model.inclination_deg
     else:
         ref_total, ref_dip = None, None
-    total = np.linalg.norm(m, axis=1)
+    total = norm_rows(m)
     # Without a model (or when the calibration does not fix the scale) the walk's own median is
     # the reference: a disturbance is a departure from the field seen most of the walk.
-    dip_all = np.degrees(np.arcsin(np.clip(-np.sum(m * up, axis=1) / total, -1, 1)))
+    dip_all = np.degrees(np.arcsin(np.clip(-dot_rows(m, up) / total, -1, 1)))
     if ref_total is None:
         ref_total = float(np.nanmedian(total))
     if ref_dip is None or cal.kind == "none":
@@ -1238,7 +1239,7 @@ def calibration_vs_platform(walk, ch: CompassHeading, t_platform: np.ndarray, xy
     -------
     dict with ``median_abs_diff_deg``, ``p95_abs_diff_deg``, ``n``.
     """
-    ok = np.isfinite(xyz_platform).all(axis=1)
+    ok = finite_rows(xyz_platform)
     tp, xp = np.asarray(t_platform, dtype=float)[ok], np.asarray(xyz_platform, dtype=float)[ok]
     inside = (ch.t >= tp[0]) & (ch.t <= tp[-1])
     t = ch.t[inside]

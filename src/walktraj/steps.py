@@ -55,6 +55,7 @@ import numpy as np
 from scipy import ndimage, signal
 
 from . import attitude, filters
+from ._rows import finite_rows, norm_rows
 from .geo import LocalPlane
 from .walk import G0, Walk
 
@@ -220,7 +221,7 @@ def vertical_acceleration(walk: Walk) -> tuple[np.ndarray, np.ndarray, float]:
         raise ValueError(f"{walk.source}: fewer than 10 finite accelerometer samples")
     tu, xu, fs = _uniform(walk.accel.t[ok], acc[ok])
     g = _lowpass(xu, fs, GRAVITY_CUTOFF_HZ, order=2)
-    gn = np.linalg.norm(g, axis=1)
+    gn = norm_rows(g)
     # Specific force points up when still, so its component along the gravity estimate minus the
     # estimate's length is the upward acceleration of the phone.
     a_v = np.einsum("ij,ij->i", xu, g) / np.maximum(gn, 1e-9) - gn
@@ -487,7 +488,7 @@ def _detect_default(walk: Walk) -> StepResult:
                 "merge_gap_s": MERGE_GAP_S, "min_segment_s": MIN_SEGMENT_S,
                 "band": (BAND_LOW, BAND_HIGH), "min_interval_fraction": MIN_INTERVAL_FRACTION,
                 "min_prominence_fraction": MIN_PROMINENCE_FRACTION, "edge_gap_periods": EDGE_GAP_PERIODS, "rate_hz": fs,
-                "nonfinite_bridged": int(np.sum(~np.all(np.isfinite(walk.accel.xyz), axis=1)))},
+                "nonfinite_bridged": int(np.sum(~finite_rows(walk.accel.xyz)))},
     )
 
 

@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from ._rows import norm_rows
+
 #: Standard gravity (m/s^2), used to convert g to m/s^2 (CODATA / ISO 80000 value).
 G0 = 9.80665
 
@@ -119,7 +121,7 @@ class Vector3(Stream):
     @property
     def norm(self) -> np.ndarray:
         """Magnitude per sample, same units as ``xyz``."""
-        return np.linalg.norm(self.xyz, axis=1)
+        return norm_rows(self.xyz)
 
 
 @dataclass
@@ -358,9 +360,10 @@ class Walk:
         """Plain-data summary (JSON-serialisable): streams, rates, counts, gaps, repairs."""
         streams = {}
         for name, s in self.streams().items():
+            rate = s.rate_hz  # a median over the stream: once
             streams[name] = {
                 "count": len(s),
-                "rate_hz": round(s.rate_hz, 3) if np.isfinite(s.rate_hz) else None,
+                "rate_hz": round(rate, 3) if np.isfinite(rate) else None,
                 "start_s": round(float(s.t[0]), 3) if len(s) else None,
                 "duration_s": round(s.duration_s, 3),
                 "gaps": [[round(a, 3), round(b, 3)] for a, b in s.gaps()],

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from walktraj._rows import dot_rows
+from walktraj._rows import dot_rows, finite_rows
 from walktraj.angles import angdiff, interp_angle, wrap360
 from walktraj.walk import G0
 
@@ -156,11 +156,13 @@ def _moving_std(x: np.ndarray, n: int) -> np.ndarray:
     from scipy.ndimage import uniform_filter1d
 
     x = np.asarray(x, dtype=float)
-    x = x - np.nanmean(x, axis=0)
+    mean = x.mean(axis=0)
+    x = x - (mean if np.isfinite(mean).all() else np.nanmean(x, axis=0))  # nanmean only when needed: 10x slower
     m = uniform_filter1d(x, n, axis=0, mode="nearest")
-    m2 = uniform_filter1d(x * x, n, axis=0, mode="nearest")
-    s = np.sqrt(np.clip(m2 - m * m, 0.0, None))
-    s = s.max(axis=1) if s.ndim == 2 else s
+    v = uniform_filter1d(x * x, n, axis=0, mode="nearest") - m * m
+    if v.ndim == 2:  # the largest axis: max before the square root (monotone), column by column (fast)
+        v = np.maximum.reduce([v[:, j] for j in range(v.shape[1])]) if v.shape[1] else v[:, 0]
+    s = np.sqrt(np.clip(v, 0.0, None))
     # Edge windows are padded with repeated samples, which fakes stillness: leave them undecided.
     h = n // 2
     s[:h] = np.nan
@@ -212,7 +214,7 @@ def gyro_bias_from_stillness(walk, window_s: float = 1.0, accel_std_max: float =
     sa = _moving_std(walk.accel.xyz, na)
     sg = _moving_std(walk.gyro.xyz, ng)
     sa_g = np.interp(tg, ta, np.nan_to_num(sa, nan=np.inf), left=np.inf, right=np.inf)
-    still = (sa_g < accel_std_max) & (sg < gyro_std_max) & np.all(np.isfinite(walk.gyro.xyz), axis=1)
+    still = (sa_g < accel_std_max) & (sg < gyro_std_max) & finite_rows(walk.gyro.xyz)
     keep = np.zeros_like(still)
     intervals = []
     for i, j in _runs(still):

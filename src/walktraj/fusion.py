@@ -515,11 +515,12 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
     k_end = len(inp.t) if i_stop is None else i_stop
     has_gps = np.isfinite(inp.gps_e).any()
     sd_ok = inp.gps_sd[np.isfinite(inp.gps_sd)]
+    white = float(inp.gps_white_sd)
     def split(sd):
         """(correlated, white) per-axis sigmas (m) of a fix of reported per-axis sigma ``sd``."""
-        sd = max(sd, q.gps_floor_m)
-        w2 = min(inp.gps_white_sd ** 2, 0.99 * sd * sd) if np.isfinite(inp.gps_white_sd) else q.gps_white_frac * sd * sd
-        return np.sqrt(sd * sd - w2), np.sqrt(w2)
+        sd = max(float(sd), q.gps_floor_m)
+        w2 = min(white ** 2, 0.99 * sd * sd) if math.isfinite(white) else q.gps_white_frac * sd * sd
+        return math.sqrt(sd * sd - w2), math.sqrt(w2)
 
     sig_g = split(float(np.median(sd_ok)) if len(sd_ok) else 10.0)[0]
     if x0 is None:
@@ -539,12 +540,14 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
     PP = np.empty((n_out, NX, NX)) if smooth else None
     FF = np.empty((n_out, NX, NX)) if smooth else None
     used = rej = cused = crej = 0
-    q_h = np.radians(q.heading_rw_deg_sqrt_s) ** 2
-    q_b = q.bias_rw_rad_s_sqrt_s ** 2
-    q_s = q.scale_rw_per_sqrt_s ** 2
-    q_p = q.pos_rw_m_sqrt_s ** 2
-    r_c = np.radians(q.compass_deg) ** 2
-    q_c = np.radians(q.compass_offset_rw_deg_sqrt_s) ** 2
+    # plain floats (numpy scalars would make every product in the loop a numpy scalar)
+    q_h = math.radians(q.heading_rw_deg_sqrt_s) ** 2
+    q_b = float(q.bias_rw_rad_s_sqrt_s) ** 2
+    q_s = float(q.scale_rw_per_sqrt_s) ** 2
+    q_p = float(q.pos_rw_m_sqrt_s) ** 2
+    r_c = math.radians(q.compass_deg) ** 2
+    q_c = math.radians(q.compass_offset_rw_deg_sqrt_s) ** 2
+    tau, step_frac, turn_frac = float(q.gps_tau_s), float(q.step_frac), float(q.turn_scale_frac)
     H_c = np.zeros(NX)
     H_c[2] = H_c[7] = 1.0
     H_g = np.zeros((2, NX))
@@ -573,7 +576,7 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
         hm = h + 0.5 * dth
         sh, ch = math.sin(hm), math.cos(hm)
         # the GPS error decays towards zero with its correlation time (first-order Gauss-Markov)
-        phi = math.exp(-dt / q.gps_tau_s)
+        phi = math.exp(-dt / tau)
         sd_ = s * d
         x = np.array([e + sd_ * sh, nn + sd_ * ch, h + dth, b, s, phi * ge, phi * gn, co])
         F[0, 2] = sd_ * ch
@@ -584,11 +587,11 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
         F[1, 4] = d * ch
         F[2, 3] = -dt
         F[5, 5] = F[6, 6] = phi
-        var_d = (q.step_frac * d) ** 2
+        var_d = (step_frac * d) ** 2
         Q[0, 0] = var_d * sh * sh + q_p * dt
         Q[1, 1] = var_d * ch * ch + q_p * dt
         Q[0, 1] = Q[1, 0] = var_d * sh * ch
-        Q[2, 2] = q_h * dt + (q.turn_scale_frac * dh) ** 2
+        Q[2, 2] = q_h * dt + (turn_frac * dh) ** 2
         Q[3, 3] = q_b * dt
         Q[4, 4] = q_s * dt
         Q[5, 5] = Q[6, 6] = sig_g ** 2 * (1.0 - phi * phi)

@@ -606,7 +606,11 @@ def gravity_up(t_acc: np.ndarray, acc: np.ndarray, t_out: np.ndarray,
     if cutoff_hz < 0.45 * fs and len(a) > 30:
         b, aa = signal.butter(2, cutoff_hz / (fs / 2))
         a = signal.filtfilt(b, aa, a, axis=0, padlen=min(3 * max(len(b), len(aa)) * 10, len(a) - 1))
-    up = np.column_stack([np.interp(t_out, t_acc, a[:, k]) for k in range(3)])
+    t_out = np.asarray(t_out, dtype=float)
+    if t_out.shape == t_acc.shape and np.array_equal(t_out, t_acc):
+        up = a  # asked at the accelerometer's own times: nothing to interpolate
+    else:
+        up = np.column_stack([np.interp(t_out, t_acc, a[:, k]) for k in range(3)])
     return up / norm_rows(up, keepdims=True)
 
 

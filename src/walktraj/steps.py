@@ -52,6 +52,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import fft as scipy_fft
 from scipy import ndimage, signal
 
 from . import attitude, filters
@@ -300,26 +301,28 @@ def walking_windows(a_v: np.ndarray, fs: float, batch: int = WINDOW_BATCH) -> tu
     if len(a_v) < n_win:
         n_win = len(a_v)
     view = np.lib.stride_tricks.sliding_window_view(a_v, n_win)[::hop]
-    nfft = int(2 ** np.ceil(np.log2(2 * n_win)))
-    lags = np.arange(n_win)
     lo = int(np.floor(fs / CADENCE_RANGE_HZ[1]))
     hi = min(int(np.ceil(2 * fs / CADENCE_RANGE_HZ[0])), n_win // 2)
+    # Only lags up to ``hi`` can count (a first zero crossing past it leaves none), and a circular
+    # correlation of length n_win + hi holds the linear one exactly up to lag hi.
+    nfft = scipy_fft.next_fast_len(n_win + hi + 1, real=True)
+    lags = np.arange(hi + 1)
     std = np.empty(len(view))
     acmax = np.zeros(len(view))
     for b0 in range(0, len(view), max(int(batch), 1)):  # batches of windows, not samples
         win = view[b0:b0 + batch]
         win = win - win.mean(axis=1, keepdims=True)
-        std[b0:b0 + len(win)] = win.std(axis=1)
+        std[b0:b0 + len(win)] = np.sqrt(np.einsum("ij,ij->i", win, win) / win.shape[1])  # already centred
         if hi <= lo:
             continue
         spec = np.fft.rfft(win, nfft, axis=1)
-        ac = np.fft.irfft(np.abs(spec) ** 2, nfft, axis=1)[:, :n_win]
+        ac = np.fft.irfft(spec.real ** 2 + spec.imag ** 2, nfft, axis=1)[:, :hi + 1]
         # Unbiased estimate, normalised by the zero-lag value: 1 for a perfectly periodic window.
         ac = ac / np.maximum(ac[:, :1], 1e-12) * n_win / np.maximum(n_win - lags, 1)
         # Only lags past the first zero crossing count: a single smooth jolt (the phone picked up) is
         # strongly correlated with itself at small lags without being periodic.
         below = ac < 0
-        first_zero = np.where(below.any(axis=1), below.argmax(axis=1), n_win)
+        first_zero = np.where(below.any(axis=1), below.argmax(axis=1), hi + 1)
         valid = (lags >= lo) & (lags <= hi) & (lags[None, :] >= first_zero[:, None])
         m = np.where(valid, ac, -np.inf).max(axis=1)
         acmax[b0:b0 + len(win)] = np.where(np.isfinite(m), m, 0.0)

@@ -242,9 +242,12 @@ class EllipsoidFit:
 
 
 def attitude_spread_deg(up: np.ndarray) -> float:
-    """90th percentile of the angle (degrees) between up directions ``up`` (n, 3) and their mean."""
+    """90th percentile of the angle (degrees) between up directions ``up`` (n, 3) and their mean.
+
+    A long log's spread is that of at most :data:`FIT_MAX_SAMPLES` of its samples, evenly in time.
+    """
     u = np.asarray(up, dtype=float)
-    u = u[finite_rows(u)]
+    u = evenly_in_time(u[finite_rows(u)])
     u = u / norm_rows(u, keepdims=True)
     m = u.mean(axis=0)
     if np.linalg.norm(m) < 1e-9:
@@ -827,11 +830,13 @@ def choose_calibration(walk, calibration_walk=None, model: ModelField | None = N
     radius = model.total_uT if model is not None else None
     cal = Calibration("none", "", "")
     notes = []
-    spread_raw = _spread(xyz)
+    # the field-strength spreads of a long log are those of its samples evenly in time (as the fits)
+    xyz_even = evenly_in_time(xyz)
+    spread_raw = _spread(xyz_even)
     already = platform_calibrated(walk.mag)
 
     def accept(cal, label):
-        s = _spread(_sensor_units(cal, xyz))
+        s = _spread(_sensor_units(cal, xyz_even))
         if s > spread_raw:
             notes.append(f"{label}: rejected, it widens the interquartile range of the walk's field "
                          f"strength ({spread_raw:.1f} -> {s:.1f} µT)")

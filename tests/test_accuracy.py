@@ -97,3 +97,37 @@ def test_missed_steps_sentence_wording_follows_counts():
     assert s(1, 1).endswith("1 true step, the first step of a walking bout")
     assert s(1, 0).endswith("1 true step, not the first step of a walking bout")
     assert "none of them" in s(5, 0) and "all of them" in s(5, 5) and "2 of them" in s(5, 2)
+
+
+def test_gps_floor_of_independent_fixes_is_sigma_over_root_n():
+    # correlation time far below the fix interval: n independent fixes, per-axis sigma 3 m
+    t = np.arange(50.0)
+    assert np.isclose(accuracy.gps_offset_floor(t, 3.0, 1e-3), 3.0 * np.sqrt(2 / 50), rtol=1e-5)
+
+
+def test_gps_floor_of_one_persistent_error_is_that_error():
+    # correlation time far above the walk: the fixes share one error, averaging removes nothing
+    t = np.arange(50.0)
+    assert np.isclose(accuracy.gps_offset_floor(t, 3.0, 1e9), 3.0 * np.sqrt(2), rtol=1e-4)
+
+
+def test_gps_floor_matches_the_ar1_formula():
+    # 1 Hz fixes of a Gauss-Markov error: 1' S^-1 1 = ((n - 2)(1 - phi) + 2) / ((1 + phi) sigma^2)
+    n, sigma, tau = 120, 2.5, 30.0
+    phi = np.exp(-1.0 / tau)
+    info = ((n - 2) * (1 - phi) + 2) / ((1 + phi) * sigma ** 2)
+    assert np.isclose(accuracy.gps_offset_floor(np.arange(float(n)), sigma, tau), np.sqrt(2 / info), rtol=1e-4)
+
+
+def test_synthetic_walk_gets_gps_floor_rows_below_raw_gps(tmp_path):
+    cfg = S.suite(2, duration_s=60.0, outage_s=20.0)[1]
+    it = S.write_suite(tmp_path, [cfg])[0]
+    df = pd.DataFrame(accuracy.evaluate_synthetic(it["log"], it["truth"], it["gyro_calibration"],
+                                                  it["compass_calibration"], cfg.name, config=cfg).rows)
+    floor = df[df.method == "GPS floor"].set_index("metric").value
+    assert set(floor.index) == {"track RMSE ratio", "outage end error"}
+    assert 0.0 < floor["track RMSE ratio"] < 1.0 and floor["outage end error"] > 0.0
+    t = accuracy.targets_table(df)
+    assert np.isclose(t.loc[t.unit == "x raw GPS", "GPS floor (RMS over walks)"].item(), floor["track RMSE ratio"])
+    assert np.isnan(t.loc[t.unit == "%", "GPS floor (RMS over walks)"]).all()  # steps and distance: no floor
+    assert (t["RMS over walks"] >= t["median"] - 1e-12).all()  # one walk: RMS = |value| = median

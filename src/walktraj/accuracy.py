@@ -9,7 +9,10 @@ Methods compared:
 
 * **thesis**: the thesis' step detector, its compass heading, its fusion (final run);
 * **ours**: the default step detector, our calibrated, tilt-compensated compass, the EKF;
-* **raw GPS**: the fixes themselves (for the outage: the last fix before it, held).
+* **raw GPS**: the fixes themselves (for the outage: the last fix before it, held);
+* **GPS floor**: not a method but a limit: the root-mean-square error of the best estimate any
+  method could make from the walk's fixes even if it knew the track's shape exactly (perfect dead
+  reckoning) and the GPS error's true statistics (:func:`gps_offset_floor`).
 """
 from __future__ import annotations
 
@@ -49,7 +52,56 @@ class SyntheticResult:
     heading_errors: dict
 
 
-def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=None, name: str = "") -> SyntheticResult:
+def gps_offset_floor(t_s, sigma_m, tau_s: float) -> float:
+    """RMS error (m, horizontal) of the best estimate of where a track lies, from its fixes alone.
+
+    With dead reckoning perfect, the track's shape is known and only its position is not: the
+    fixes ``y_k = c + g_k`` measure that offset ``c`` through a GPS error ``g`` that is first-order
+    Gauss-Markov, ``g_k = sigma_k z_k`` (``z`` of unit variance, correlation time ``tau_s``), on
+    each axis. The best linear unbiased estimate of ``c`` has variance ``1 / (1' S^-1 1)`` with
+    ``S_ij = sigma_i sigma_j exp(-|t_i - t_j| / tau)``; the horizontal RMS is that times 2, rooted.
+    No method that uses these fixes (and no other absolute reference) can do better on average;
+    a single walk's realised error scatters around it (the median of a 2-D Gaussian error is 0.83
+    of its RMS).
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (n,)
+        Fix times (s).
+    sigma_m : ndarray, shape (n,)
+        Per-axis sigma (m) of each fix's error.
+    tau_s : float
+        Correlation time (s) of the error.
+    """
+    t = np.asarray(t_s, dtype=float)
+    sig = np.broadcast_to(np.asarray(sigma_m, dtype=float), t.shape)
+    if len(t) == 0:
+        return float("nan")
+    S = np.outer(sig, sig) * np.exp(-np.abs(t[:, None] - t[None, :]) / float(tau_s))
+    # a tiny white part keeps S invertible for fixes a few ms apart; it adds 1e-6 of the variance
+    S[np.diag_indices_from(S)] *= 1.0 + 1e-6
+    one = np.ones(len(t))
+    return float(np.sqrt(2.0 / (one @ np.linalg.solve(S, one))))
+
+
+def _floor_rows(config, truth, gps_t, walked_m: dict) -> list[tuple[str, float, str]]:
+    """(metric, value, unit) of the GPS floor for a synthetic walk (see :func:`gps_offset_floor`)."""
+    from .simulate import gps_error_scale
+
+    t = np.asarray(gps_t, dtype=float)
+    sig = config.gps_sigma_m * gps_error_scale(t, truth.gps_outages)
+    out = []
+    raw_rms = float(np.sqrt(np.mean(2.0 * sig ** 2)))  # the raw fixes' expected RMS error
+    out.append(("track RMSE ratio", gps_offset_floor(t, sig, config.gps_tau_s) / raw_rms, "x raw GPS"))
+    for (a, _), walked in walked_m.items():
+        before = t < a
+        out.append(("outage end error", 100.0 * gps_offset_floor(t[before], sig[before], config.gps_tau_s) / walked,
+                    "% of distance in outage"))
+    return out
+
+
+def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=None, name: str = "",
+                       config=None) -> SyntheticResult:
     """Run both methods on one synthetic log and measure them against its truth.
 
     Parameters
@@ -58,6 +110,8 @@ def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=No
         The files :func:`walktraj.simulate.write_suite` wrote (loaded here like any log).
     truth : walktraj.simulate.Truth
     name : str
+    config : walktraj.simulate.SimConfig, optional
+        The walk's configuration: with it, the GPS floor (its true GPS error statistics) is added.
 
     Returns
     -------
@@ -118,6 +172,7 @@ def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=No
             add(method, "distance error", 100.0 * (row[key] - truth.distance_m) / truth.distance_m, "%")
 
     # The end of each GPS outage of the walk: the error at the first fix after it.
+    walked_in = {}
     for a, b in truth.gps_outages:
         after = w.gps.t[w.gps.t >= b]
         before = np.flatnonzero(w.gps.t < a)
@@ -125,6 +180,7 @@ def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=No
             continue
         t_end = float(after[0])
         walked = float(np.interp(t_end, truth.t, cum) - np.interp(a, truth.t, cum))
+        walked_in[(a, b)] = walked
         xe, xn = np.interp(t_end, truth.t, te), np.interp(t_end, truth.t, tn)
         for method, tr in causal.items():
             # the track's last position before the first fix after the outage is used
@@ -134,6 +190,9 @@ def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=No
         add("raw GPS", "outage end error", 100.0 * np.hypot(ge[k] - xe, gn[k] - xn) / walked,
             "% of distance in outage")
         add("truth", "outage length", t_end - a, "s")
+    if config is not None:
+        for metric, value, unit in _floor_rows(config, truth, w.gps.t, walked_in):
+            add("GPS floor", metric, value, unit)
 
     # Compass heading against the true heading of the phone's top.
     truth_h = lambda t: interp_angle(t, truth.t, truth.phone_heading_deg)  # noqa: E731
@@ -314,21 +373,35 @@ TARGETS = {
 
 
 def rmse_ratio(df: pd.DataFrame) -> pd.DataFrame:
-    """Per walk and method, track RMSE divided by the raw GPS RMSE of the same walk."""
+    """Per walk and method, track RMSE divided by the raw GPS RMSE of the same walk (and the GPS
+    floor's ratio, when the rows hold it)."""
     r = df[df.metric == "track RMSE"].pivot(index="walk", columns="method", values="value")
     out = r.drop(columns="raw GPS").div(r["raw GPS"], axis=0)
-    return out.reset_index().melt(id_vars="walk", var_name="method", value_name="value").assign(
+    out = out.reset_index().melt(id_vars="walk", var_name="method", value_name="value").assign(
         metric="track RMSE ratio", unit="x raw GPS")
+    # ratios measured directly (the GPS floor's, an expected RMS over an expected RMS) join them
+    given = df.loc[df.metric == "track RMSE ratio", ["walk", "method", "value", "metric", "unit"]]
+    return pd.concat([out, given], ignore_index=True) if len(given) else out
 
 
 def targets_table(df: pd.DataFrame) -> pd.DataFrame:
-    """Our method against each target: the median and the worst walk, and whether each meets it."""
-    both = pd.concat([df, rmse_ratio(df)], ignore_index=True)
+    """Our method against each target: the median and the worst walk, and whether each meets it.
+
+    ``GPS floor (RMS over walks)`` is the root mean square over the walks of
+    :func:`gps_offset_floor` where it applies (NaN elsewhere), to be read against ``RMS over
+    walks`` (both mean squares): no method using the walks' fixes, however good its dead
+    reckoning, gets below it on average. A median can (a walk's realised error scatters around
+    its expected RMS), so the floor is not compared with the median.
+    """
+    both = pd.concat([df[df.metric != "track RMSE ratio"], rmse_ratio(df)], ignore_index=True)
     rows = []
     for metric, (limit, unit, text) in TARGETS.items():
         v = both[(both.metric == metric) & (both.method == "ours")].value.abs()
+        f = both[(both.metric == metric) & (both.method == "GPS floor")].value.abs()
         rows.append({"target": text.format(limit), "limit": limit, "unit": unit,
                      "median": float(v.median()), "worst walk": float(v.max()),
+                     "RMS over walks": float(np.sqrt(np.mean(v ** 2))),
+                     "GPS floor (RMS over walks)": float(np.sqrt(np.mean(f ** 2))) if len(f) else float("nan"),
                      "median meets it": bool(v.median() <= limit), "every walk meets it": bool(v.max() <= limit)})
     return pd.DataFrame(rows).set_index("target")
 

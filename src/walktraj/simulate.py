@@ -769,12 +769,7 @@ def _sample(cfg: SimConfig, motion, duration: float, kind: str, t0_utc: datetime
     a = np.exp(-1.0 / cfg.gps_tau_s)
     wgn = rng.standard_normal((3, len(t_gps)))
     wgn[:, 0] /= np.sqrt(1 - a**2)  # first state drawn from the stationary distribution
-    # After an outage the receiver re-acquires: its error (and the accuracy it reports) starts
-    # 2.5 times larger and settles with a 10 s time constant.
-    scale = np.ones(len(t_gps))
-    for _, b in outages:
-        after = t_gps >= b
-        scale[after] += 1.5 * np.exp(-(t_gps[after] - b) / 10.0)
+    scale = gps_error_scale(t_gps, outages)
     gm = lfilter([np.sqrt(1 - a**2)], [1.0, -a], wgn, axis=1) * cfg.gps_sigma_m * scale
     if nf:
         gm[:] = 0.0
@@ -830,6 +825,33 @@ def _sample(cfg: SimConfig, motion, duration: float, kind: str, t0_utc: datetime
         head_mag_deg=head_mag, head_acc_deg=head_acc, acc_clean=acc_clean, gyro_clean=gyro_clean,
         mag_clean=mag_clean, R=R, omega_true=w_acc_t, attitude_rpy=rpy, user_acc_world=m["acc"],
         gps=gps, pedometer=pedometer, boot_unix=t0_unix - phone.boot_age_s, t0_unix=t0_unix, truth=truth)
+
+
+#: After an outage the receiver re-acquires: its error (and the accuracy it reports) starts this
+#: many times larger than usual ...
+REACQUIRE_FACTOR = 2.5
+#: ... and settles back with this time constant (s).
+REACQUIRE_TAU_S = 10.0
+
+
+def gps_error_scale(t_s, outages) -> np.ndarray:
+    """Factor on the GPS error's sigma at fix times ``t_s`` (s): 1, more just after each outage.
+
+    The simulated error is ``sigma * scale * z`` with ``z`` a unit first-order Gauss-Markov process
+    (correlation time ``gps_tau_s``); the reported accuracy follows ``sigma * scale`` too.
+
+    Parameters
+    ----------
+    t_s : ndarray
+        Fix times (s).
+    outages : sequence of (start_s, end_s)
+    """
+    t = np.asarray(t_s, dtype=float)
+    scale = np.ones(len(t))
+    for _, b in outages:
+        after = t >= b
+        scale[after] += (REACQUIRE_FACTOR - 1.0) * np.exp(-(t[after] - b) / REACQUIRE_TAU_S)
+    return scale
 
 
 def simulate_walk(config: SimConfig) -> SimWalk:

@@ -96,6 +96,11 @@ _CONTENT_TYPES = {".js": "application/javascript", ".css": "text/css", ".png": "
                   ".eot": "application/vnd.ms-fontobject", ".json": "application/json", ".map": "application/json"}
 
 
+#: How long a page may take to load and fall quiet (ms). Playwright's 30 s default was once
+#: exceeded in a full test run on the shared 2-core machine, while the page passes alone in seconds.
+NAV_TIMEOUT_MS = 120_000
+
+
 class OfflineRouter:
     """Answers the CDN requests of a page from local npm copies (see the module docstring)."""
 
@@ -284,6 +289,8 @@ def pages(book_html):
 @pytest.fixture(scope="session")
 def visited(browser, server, book_html, pages):
     """Every toc page opened once: console errors, failed requests, maps, images, links."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
     router = OfflineRouter()
     ctx = browser.new_context(viewport={"width": 1280, "height": 900})
     ctx.route("**/*", router.handle)
@@ -299,8 +306,11 @@ def visited(browser, server, book_html, pages):
         # level it left); requests the router refused are counted separately, in "_aborted".
         page.on("requestfailed", lambda r, e=errors: e.append(f"request failed: {r.url} ({r.failure})")
                 if "ERR_ABORTED" not in (r.failure or "") else None)
-        page.goto(urljoin(server, rel), wait_until="load")
-        page.wait_for_load_state("networkidle")
+        page.goto(urljoin(server, rel), wait_until="load", timeout=NAV_TIMEOUT_MS)
+        try:
+            page.wait_for_load_state("networkidle", timeout=NAV_TIMEOUT_MS)
+        except PlaywrightTimeout:  # named in the report, so the failing test says which page
+            errors.append(f"network still busy {NAV_TIMEOUT_MS / 1000:.0f} s after the page loaded")
         report[rel] = {"errors": errors, **_inspect(page)}
         page.close()
     ctx.close()

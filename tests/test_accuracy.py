@@ -131,3 +131,11 @@ def test_synthetic_walk_gets_gps_floor_rows_below_raw_gps(tmp_path):
     assert np.isclose(t.loc[t.unit == "x raw GPS", "GPS floor (RMS over walks)"].item(), floor["track RMSE ratio"])
     assert np.isnan(t.loc[t.unit == "%", "GPS floor (RMS over walks)"]).all()  # steps and distance: no floor
     assert (t["RMS over walks"] >= t["median"] - 1e-12).all()  # one walk: RMS = |value| = median
+
+
+def test_speed_figures_say_whether_the_book_build_was_timed(tmp_path):
+    from walktraj.accuracy import speed_figures
+
+    assert "did not time" in speed_figures(_speed_json(tmp_path)).figures["book"]
+    assert "took 73 s in that run" in speed_figures(_speed_json(tmp_path, book_s=73.2, book_rc=0)).figures["book"]
+    assert "failed in that run (exit status 1" in speed_figures(_speed_json(tmp_path, book_s=9.0, book_rc=1)).figures["book"]

@@ -310,8 +310,9 @@ class SpeedFigures:
         stage, seconds, samples/s (the parse first; stages not timed have NaN).
     figures : dict
         rows, parse_s, pipeline_s, ratio, peak_mem_mb, decoded_mb, peak_over_decoded, their
-        targets, ``ratio_met`` / ``memory_met`` (bool), ``machine`` (one line), ``date`` (UTC) and
-        ``commit`` (the code timed; "+changes" if the work tree differed from it).
+        targets, ``ratio_met`` / ``memory_met`` (bool), ``machine`` (one line), ``date`` (UTC),
+        ``commit`` (the code timed; "+changes" if the work tree differed from it) and ``book`` (a
+        sentence on the full book build's time, or that it was not timed).
     """
 
     stages: pd.DataFrame
@@ -358,8 +359,17 @@ def speed_figures(path) -> SpeedFigures:
            "decoded_mb": float(rep["decoded_mb"]), "peak_over_decoded": pod, "peak_over_decoded_target": mem_t,
            "ratio_met": bool(rep["ratio"] <= ratio_t), "memory_met": bool(pod <= mem_t),
            "machine": machine, "date": date, "commit": str(rep.get("commit") or "unknown"),
-           "repeat": rep.get("repeat")}
+           "repeat": rep.get("repeat"), "book": _book_sentence(rep)}
     return SpeedFigures(stages, fig)
+
+
+def _book_sentence(rep: dict) -> str:
+    """What the run says about the full book build (``--book``), as a sentence without its full stop."""
+    if rep.get("book_s") is None:
+        return "That run did not time the full book build (its --book option does)"
+    if rep.get("book_rc", 0) != 0:
+        return f"The full book build failed in that run (exit status {rep['book_rc']}, after {rep['book_s']:.0f} s)"
+    return f"The full book build, every notebook executed, took {rep['book_s']:.0f} s in that run"
 
 
 #: Targets for our method on the synthetic suite (issue 7): metric -> (limit, unit, wording).

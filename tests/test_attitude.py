@@ -258,3 +258,29 @@ def test_ahrs_on_sensorlogger_walk_nears_phone_tilt_when_trusting_the_gyro():
     low = A.compare_tilt(A.ahrs(w, gain=0.02), phone)["tilt_angle_median_deg"]
     assert low < 6.0
     assert low < default / 2
+
+
+def _sim_walk(tmp_path, wobble_deg):
+    import walktraj
+    from walktraj import simulate
+
+    sim = simulate.simulate_walk(simulate.SimConfig(rate_hz=50.0, wobble_deg=wobble_deg))
+    w = walktraj.load(simulate.write_sensorlog(sim, tmp_path / f"w{wobble_deg}.csv", style="v5"))
+    return w, simulate.truth_of(sim)
+
+
+def test_integration_drifts_tell_coning_from_bias(tmp_path):
+    # seeded synthetic walk: with the hand's sway, integrating the z rate or the rate about the
+    # vertical drifts (coning), the full attitude does not (deg/s against the true phone heading)
+    w, tr = _sim_walk(tmp_path, 2.5)
+    d = A.integration_drifts(w, tr.gyro_bias_rads.mean(axis=0), tr.t, tr.phone_heading_deg)
+    assert abs(d["AHRS yaw (full attitude)"]) < 0.02
+    assert abs(d["rate about the vertical"]) > 0.1 and abs(d["z rate only (thesis)"]) > 0.1
+
+
+def test_integration_drifts_a_bias_left_in_drifts_all_alike(tmp_path):
+    # rigid hand, 0.01 rad/s of z bias left in: heading = -integral(gz) drifts -0.573 deg/s in all three
+    w, tr = _sim_walk(tmp_path, 0.0)
+    left = tr.gyro_bias_rads.mean(axis=0) - np.array([0.0, 0.0, 0.01])
+    d = A.integration_drifts(w, left, tr.t, tr.phone_heading_deg)
+    assert all(abs(v + np.degrees(0.01)) < 0.04 for v in d.values()), d

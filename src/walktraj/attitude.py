@@ -577,3 +577,54 @@ def compare_tilt(est: AttitudeEstimate, ref: AttitudeEstimate) -> dict:
         out[f"{name}_rms_deg"] = float(np.sqrt(np.mean(d ** 2))) if len(d) else float("nan")
         out[f"{name}_median_abs_deg"] = float(np.median(np.abs(d))) if len(d) else float("nan")
     return out
+
+
+# --------------------------------------------------------------------------------------------
+# Is a heading drift bias or geometry?
+# --------------------------------------------------------------------------------------------
+
+def integration_drifts(walk, bias_xyz, t_ref: np.ndarray, ref_heading_deg: np.ndarray) -> dict[str, float]:
+    """Drift rate (degrees/s) against a reference heading of three ways to integrate the gyro.
+
+    * ``"z rate only (thesis)"``: ``-gz`` integrated, as the thesis' program did; right for a
+      level phone only;
+    * ``"rate about the vertical"``: ``-w . up`` with ``up`` from the low-passed accelerometer;
+    * ``"AHRS yaw (full attitude)"``: the heading of the phone's top from :func:`ahrs` (the
+      quaternion integrated, accelerometer-corrected tilt, no magnetometer).
+
+    A constant gyro bias left in the rates drifts all three alike. Geometry does not: a tilted phone
+    makes the z rate miss part of every turn, and a hand swaying in roll and pitch at step
+    frequency with a phase between them (a coning motion) makes the rate about the vertical
+    rectify into a drift that no heading of the phone has; the full attitude has neither.
+
+    Parameters
+    ----------
+    walk : Walk
+        ``gyro`` (rad/s) and ``accel`` (m/s^2).
+    bias_xyz : array_like, shape (3,)
+        Gyro bias (rad/s) removed first.
+    t_ref, ref_heading_deg : ndarray
+        Reference heading (degrees clockwise, e.g. the phone's own or the simulator's truth) at its
+        times (s).
+
+    Returns
+    -------
+    dict of str to float
+        Drift (degrees/s) of each, from :func:`heading_drift_rate`.
+    """
+    from scipy.integrate import cumulative_trapezoid
+
+    from .magnetometer import gravity_up
+
+    b = np.asarray(bias_xyz, dtype=float)
+    tg = walk.gyro.t
+    g = np.nan_to_num(walk.gyro.xyz - b, nan=0.0)
+    up = gravity_up(walk.accel.t, walk.accel.xyz, tg)
+    rates = {"z rate only (thesis)": -g[:, 2], "rate about the vertical": -dot_rows(g, up)}
+    out = {}
+    for name, r in rates.items():
+        h = np.degrees(cumulative_trapezoid(r, tg, initial=0.0))
+        out[name] = heading_drift_rate(tg, h, t_ref, ref_heading_deg)
+    est = ahrs(walk, bias_rad_s=b)
+    out["AHRS yaw (full attitude)"] = heading_drift_rate(est.t, est.heading_deg, t_ref, ref_heading_deg)
+    return out

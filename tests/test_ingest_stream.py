@@ -196,3 +196,23 @@ def test_padded_or_quoted_fields_give_the_whole_file_walk(tmp_path, monkeypatch,
     a, b = walk_arrays(whole), walk_arrays(chunked)
     assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
     assert whole.meta == chunked.meta and whole.meta.device == "walktraj_sim"
+
+
+@pytest.mark.parametrize("variant", ["crlf", "bom", "bom+crlf", "blank lines at the end"])
+def test_fast_path_takes_crlf_bom_and_blank_lines(tmp_path, monkeypatch, variant):
+    # the separator scan and the usecols parse (not a fallback) give the whole-file reader's walk
+    raw = short_log(tmp_path, "v5", 5.0).read_bytes()
+    if "crlf" in variant:
+        raw = raw.replace(b"\n", b"\r\n")
+    if "bom" in variant:
+        raw = b"\xef\xbb\xbf" + raw
+    if "blank" in variant:
+        raw += b"\n\n"
+    p = tmp_path / "variant.csv"
+    p.write_bytes(raw)
+    got = common.read_csv_streamed(p, lambda c: c.split("(")[0] in COLUMNS, chunk_rows=16)
+    assert got is not None and got[1][0] == "loggingTime(txt)" and "loggingTime(txt)" in got[0]
+    whole, chunked = load_both(monkeypatch, p, chunk_rows=16)
+    a, b = walk_arrays(whole), walk_arrays(chunked)
+    assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
+    assert whole.meta == chunked.meta and whole.repairs == chunked.repairs

@@ -139,3 +139,26 @@ def test_speed_figures_say_whether_the_book_build_was_timed(tmp_path):
     assert "did not time" in speed_figures(_speed_json(tmp_path)).figures["book"]
     assert "took 73 s in that run" in speed_figures(_speed_json(tmp_path, book_s=73.2, book_rc=0)).figures["book"]
     assert "failed in that run (exit status 1" in speed_figures(_speed_json(tmp_path, book_s=9.0, book_rc=1)).figures["book"]
+
+
+def test_withheld_blocks_score_each_method_against_fixes_it_did_not_see():
+    from walktraj import datasets, fusion
+
+    w = datasets.load("thesis-2015")
+    rows = {(m, k): v for m, k, v in accuracy.withheld_track_errors(w, fusion.prepare(w))}
+    assert {m for m, _ in rows} == {"ours", "thesis", "raw GPS"}
+    for m in ("ours", "thesis", "raw GPS"):
+        assert 0.0 < rows[(m, "track RMSE vs withheld fixes")] <= rows[(m, "track max error vs withheld fixes")]
+
+
+def test_withheld_blocks_with_exact_fixes_measure_the_dead_reckoning(tmp_path):
+    # GPS without error: a withheld fix is the true position, so the EKF's error across a 15 s
+    # gap is its dead reckoning's (under a metre here), and raw GPS's straight line cuts turns
+    import walktraj
+    from walktraj import fusion
+
+    cfg = S.suite(2, duration_s=150.0, outage_s=20.0)[1].with_(gps_sigma_m=0.0, gps_outages=())
+    w = walktraj.load(S.write_suite(tmp_path, [cfg], calibration=False)[0]["log"])
+    rows = {(m, k): v for m, k, v in accuracy.withheld_track_errors(w, fusion.prepare(w))}
+    assert rows[("ours", "track RMSE vs withheld fixes")] < 1.0
+    assert rows[("raw GPS", "track max error vs withheld fixes")] > rows[("ours", "track max error vs withheld fixes")]

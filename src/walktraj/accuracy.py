@@ -210,6 +210,50 @@ def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=No
     return SyntheticResult(name, rows, herr)
 
 
+#: Cross-validation blocks of :func:`withheld_track_errors`: this long (s) ...
+WITHHELD_BLOCK_S = 15.0
+#: ... one starting every this many seconds, the first this long after the first fix (s).
+WITHHELD_EVERY_S = 45.0
+
+
+def withheld_track_errors(walk, src) -> list[tuple[str, str, float]]:
+    """Track error against fixes the methods did not see, on a real walk: (method, metric, m) rows.
+
+    Fixes are withheld in blocks of :data:`WITHHELD_BLOCK_S` (one every :data:`WITHHELD_EVERY_S`,
+    the first that long after the first fix, the last ending before the last fix), each method is
+    run without them, and its track is compared with them at their times: RMSE and maximum. Raw
+    GPS is the line between the last kept fix before a block and the first after it. A withheld
+    fix is itself a few metres off, with an error correlated with its neighbours', so this ranks
+    tracks against GPS, not against truth: a track that removes the GPS's slowly varying error
+    scores worse here than its true error, and raw GPS's interpolation better.
+
+    Parameters
+    ----------
+    walk : Walk
+    src : walktraj.fusion.WalkSources
+        The walk's prepared sources (:func:`walktraj.fusion.prepare`).
+    """
+    from . import fusion
+
+    t, ge, gn = np.asarray(src.gps_t, dtype=float), np.asarray(src.gps_e), np.asarray(src.gps_n)
+    if len(t) < 10:
+        return []
+    starts = np.arange(t[0] + WITHHELD_EVERY_S, t[-1] - WITHHELD_BLOCK_S - 1.0, WITHHELD_EVERY_S)
+    blocks = [(float(a), float(a + WITHHELD_BLOCK_S)) for a in starts]
+    keep = fusion.gps_mask(t, blocks)
+    if not blocks or keep.all() or keep.sum() < 2:
+        return []
+    out = []
+    est = {"ours": fusion.run_track(walk, "ekf", sources=src, gps_outages=blocks).track.at(t[~keep]),
+           "thesis": fusion.run_track(walk, "thesis", sources=src, gps_outages=blocks).track.at(t[~keep]),
+           "raw GPS": (np.interp(t[~keep], t[keep], ge[keep]), np.interp(t[~keep], t[keep], gn[keep]))}
+    for method, (e, n) in est.items():
+        err = np.hypot(e - ge[~keep], n - gn[~keep])
+        out.append((method, "track RMSE vs withheld fixes", float(np.sqrt(np.mean(err ** 2)))))
+        out.append((method, "track max error vs withheld fixes", float(err.max())))
+    return out
+
+
 def evaluate_real(walk, truth: dict, walk_id: str, gyro_calibration=None, compass_calibration=None) -> list[dict]:
     """Errors of both methods on a real log, as far as its references allow.
 
@@ -218,6 +262,8 @@ def evaluate_real(walk, truth: dict, walk_id: str, gyro_calibration=None, compas
       its own detector: those are left out;
     * loop closure, for a walk stated to end where it started: the distance between the track's
       first and last points, in % of the stated distance;
+    * the track, for a walk with good GPS: RMSE and maximum distance from fixes withheld in blocks
+      (:func:`withheld_track_errors`), each method run without them, raw GPS interpolated across;
     * the end of GPS outages, for a walk with good GPS: fixes withheld over 60 s windows
       (:func:`walktraj.fusion.outage_evaluation`), the error against the withheld fix (itself a few
       metres off: a reference, not truth).
@@ -258,6 +304,8 @@ def evaluate_real(walk, truth: dict, walk_id: str, gyro_calibration=None, compas
                 "stated closed loop")
     if walk.gps is not None and fusion.good_gps(walk):
         src = src or fusion.prepare(walk, gyro_calibration, compass_calibration)
+        for method, metric, value in withheld_track_errors(walk, src):
+            add(method, metric, value, "m", f"fixes withheld in {WITHHELD_BLOCK_S:g} s blocks")
         out = fusion.outage_evaluation(src, durations=(60.0,), walk_id=walk_id)
         names = {"EKF": "ours", fusion.THESIS_FINAL.label: "thesis"}
         for label, g in out.groupby("method"):

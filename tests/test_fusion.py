@@ -537,3 +537,19 @@ def test_prepare_without_the_thesis_sources_gives_the_same_ekf_track():
     a = fusion.run_track(walk, "ekf", sources=full).track
     b = fusion.run_track(walk, "ekf", sources=lean).track
     assert np.allclose(a.east_m, b.east_m) and np.allclose(a.north_m, b.north_m)
+
+
+def test_withholding_fixes_refits_the_step_length_without_them():
+    from dataclasses import replace
+
+    from walktraj import datasets, steps
+
+    w = datasets.load("thesis-2015")
+    src = fusion.prepare(w, thesis=False)
+    window = [(100.0, 160.0)]
+    sw = fusion.withhold_fixes(src, window)
+    kept = replace(w, gps=w.gps.select(fusion.gps_mask(w.gps.t, window)))
+    fit = steps.calibrate_weinberg(kept, src.steps)
+    assert np.allclose(sw.step_lengths_m, steps.weinberg(src.steps.amplitude_mps2, fit.k), rtol=1e-12)
+    assert not np.allclose(sw.step_lengths_m, src.step_lengths_m, rtol=1e-4)  # those fixes did count
+    assert fusion.withhold_fixes(src, []) is src

@@ -244,6 +244,7 @@ def withheld_track_errors(walk, src) -> list[tuple[str, str, float]]:
     if not blocks or keep.all() or keep.sum() < 2:
         return []
     out = []
+    src = fusion.withhold_fixes(src, blocks)  # the step lengths fitted without the withheld fixes
     est = {"ours": fusion.run_track(walk, "ekf", sources=src, gps_outages=blocks).track.at(t[~keep]),
            "thesis": fusion.run_track(walk, "thesis", sources=src, gps_outages=blocks).track.at(t[~keep]),
            "raw GPS": (np.interp(t[~keep], t[keep], ge[keep]), np.interp(t[~keep], t[keep], gn[keep]))}

@@ -1315,6 +1315,32 @@ def outage_windows(gps_t, duration_s: float, spacing_s: float = OUTAGE_SPACING_S
     return [(float(a), float(a + duration_s)) for a in starts]
 
 
+def withhold_fixes(src: WalkSources, outages) -> WalkSources:
+    """The sources as a walk without the GPS fixes in ``outages`` would have given them.
+
+    Of everything :func:`prepare` computes, only the step lengths are fitted on GPS (Weinberg's K,
+    :func:`walktraj.steps.calibrate_weinberg`): they are fitted again on the kept fixes alone, so
+    an evaluation against withheld fixes does not use them twice. (The GPS white-noise level is
+    measured on the kept fixes by :func:`ekf_inputs` given ``gps_keep``.)
+
+    Parameters
+    ----------
+    src : WalkSources
+    outages : sequence of (start_s, end_s)
+        Fixes in ``(start_s, end_s]`` (s) are withheld.
+    """
+    from . import steps as st
+
+    walk = src.walk
+    if not len(outages) or walk.gps is None or src.steps is None or not src.steps.count:
+        return src
+    kept = replace(walk, gps=walk.gps.select(gps_mask(walk.gps.t, outages)))
+    fit = st.calibrate_weinberg(kept, src.steps)
+    lengths = (st.weinberg(src.steps.amplitude_mps2, fit.k) if fit is not None
+               else st.step_lengths(kept, src.steps, model="weinberg"))
+    return replace(src, step_lengths_m=lengths)
+
+
 def outage_evaluation(src: WalkSources, durations=OUTAGE_DURATIONS_S, spacing_s: float = OUTAGE_SPACING_S,
                       thesis_configs=(THESIS_FINAL, THESIS_OWN), noise: EKFNoise | None = None,
                       walk_id: str = "", truth=None):
@@ -1324,7 +1350,9 @@ def outage_evaluation(src: WalkSources, durations=OUTAGE_DURATIONS_S, spacing_s:
     each method's position at the last withheld fix and that fix. Gyro dead reckoning (no GPS at all)
     is re-anchored at the last fix before the outage, so it measures its drift over the outage. The
     thesis fusion is scored unsmoothed (its smoothing mixes in GPS, which an outage does not have).
-    The EKF is causal, so each outage resumes from the stored state at its start.
+    Each outage is a run of its own: the step lengths are fitted again without its fixes
+    (:func:`withhold_fixes`), the EKF measures the GPS white noise on the kept ones and runs from
+    the walk's start, causally, to the outage's end.
 
     Parameters
     ----------
@@ -1342,10 +1370,6 @@ def outage_evaluation(src: WalkSources, durations=OUTAGE_DURATIONS_S, spacing_s:
     rows = []
     gt, ge, gn = src.gps_t, src.gps_e, src.gps_n
     gt_e, gt_n = ge, gn
-    dr = pdr_track(src)
-    inp = ekf_inputs(src)
-    full = ekf(inp, noise, keep_cov=True)
-    is_fix = np.isfinite(inp.gps_e)
     for dur in durations:
         for a, b in outage_windows(gt, dur, spacing_s):
             keep = gps_mask(gt, [(a, b)])
@@ -1355,6 +1379,8 @@ def outage_evaluation(src: WalkSources, durations=OUTAGE_DURATIONS_S, spacing_s:
                 continue
             j, j0 = inside[-1], before[-1]
             te = float(gt[j])
+            src_w = withhold_fixes(src, [(a, b)])
+            dr = pdr_track(src_w)
             if truth is not None:
                 ge, gn = gt_e.copy(), gt_n.copy()
                 ge[[j0, j]], gn[[j0, j]] = np.asarray(truth(gt[[j0, j]]), dtype=float)
@@ -1368,12 +1394,10 @@ def outage_evaluation(src: WalkSources, durations=OUTAGE_DURATIONS_S, spacing_s:
                 r = run_thesis(src, cfg, keep)
                 e, n = r.track().at(te)
                 rows.append(base | dict(method=cfg.label, error_m=float(np.hypot(e - ge[j], n - gn[j]))))
-            # EKF: resume at the last event at or before a, withhold the fixes in (a, b]
-            ia = int(np.searchsorted(inp.t, a, side="right") - 1)
-            ie = int(np.flatnonzero(is_fix & (inp.t <= te + 1e-9))[-1])
-            wh = inp.gps_withheld | (is_fix & (inp.t > a) & (inp.t <= b))
-            r = ekf(replace(inp, gps_withheld=wh), noise, i_start=ia + 1, i_stop=ie + 1,
-                    x0=full.x[ia], P0=full.P_all[ia])
+            # EKF: from the start, the fixes in (a, b] withheld, to the last of them
+            inp = ekf_inputs(src_w, keep)
+            ie = int(np.flatnonzero(np.isfinite(inp.gps_e) & (inp.t <= te + 1e-9))[-1])
+            r = ekf(inp, noise, i_stop=ie + 1)
             # Against a withheld fix the EKF is scored on the fix it predicts (position plus its
             # estimate of the fix's correlated error); against the truth on its position.
             pe, pn = (r.x[-1, 0], r.x[-1, 1]) if truth is not None else (r.x[-1, 0] + r.x[-1, 5], r.x[-1, 1] + r.x[-1, 6])

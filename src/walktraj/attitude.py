@@ -612,19 +612,15 @@ def integration_drifts(walk, bias_xyz, t_ref: np.ndarray, ref_heading_deg: np.nd
     dict of str to float
         Drift (degrees/s) of each, from :func:`heading_drift_rate`.
     """
-    from scipy.integrate import cumulative_trapezoid
-
-    from .magnetometer import gravity_up
+    from .fusion import cumulative_heading, vertical_rate
 
     b = np.asarray(bias_xyz, dtype=float)
     tg = walk.gyro.t
-    g = np.nan_to_num(walk.gyro.xyz - b, nan=0.0)
-    up = gravity_up(walk.accel.t, walk.accel.xyz, tg)
-    rates = {"z rate only (thesis)": -g[:, 2], "rate about the vertical": -dot_rows(g, up)}
-    out = {}
-    for name, r in rates.items():
-        h = np.degrees(cumulative_trapezoid(r, tg, initial=0.0))
-        out[name] = heading_drift_rate(tg, h, t_ref, ref_heading_deg)
+    tv, rate_v = vertical_rate(walk, b)
+    out = {"z rate only (thesis)": heading_drift_rate(tg, gyro_heading(tg, np.nan_to_num(walk.gyro.xyz[:, 2]), b[2]),
+                                                      t_ref, ref_heading_deg),
+           "rate about the vertical": heading_drift_rate(tv, np.degrees(cumulative_heading(tv, rate_v)),
+                                                         t_ref, ref_heading_deg)}
     est = ahrs(walk, bias_rad_s=b)
     out["AHRS yaw (full attitude)"] = heading_drift_rate(est.t, est.heading_deg, t_ref, ref_heading_deg)
     return out

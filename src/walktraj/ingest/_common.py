@@ -513,11 +513,10 @@ def scan_fields(path, sep: str, nfields: int, block_bytes: int | None = None) ->
             b = np.frombuffer(view[:n], dtype=np.uint8)
             seps = np.flatnonzero(b == code)
             ends = np.flatnonzero(b == 10)
-            # a field starts right after a separator or a line end (or the block's start)
-            starts = np.concatenate((seps, ends)) + 1
-            starts = starts[starts < n]
-            first = b[starts]
-            padded = padded or bool(((first == 32) | (first == 9)).any()) or (prev in (code, 10) and b[0] in (32, 9))
+            if not padded:  # a field starts right after a separator or a line end (or the block's start)
+                starts = np.concatenate((seps, ends)) + 1
+                first = b[starts[starts < n]]
+                padded = bool(((first == 32) | (first == 9)).any()) or (prev in (code, 10) and b[0] in (32, 9))
             prev = int(b[-1])
             if len(ends) == 0:
                 carry += len(seps)

@@ -43,6 +43,7 @@ import subprocess
 import sys
 import tarfile
 import threading
+import warnings
 from pathlib import Path
 from urllib.parse import urljoin, urlparse
 
@@ -96,8 +97,9 @@ _CONTENT_TYPES = {".js": "application/javascript", ".css": "text/css", ".png": "
                   ".eot": "application/vnd.ms-fontobject", ".json": "application/json", ".map": "application/json"}
 
 
-#: How long a page may take to load and fall quiet (ms). Playwright's 30 s default was once
-#: exceeded in a full test run on the shared 2-core machine, while the page passes alone in seconds.
+#: How long a page may take to load and fall quiet (ms). Playwright's 30 s default (and once 120 s,
+#: on chapter 5) was exceeded in full test runs on the shared 2-core machine, while the same pages
+#: fall quiet in seconds when run alone.
 NAV_TIMEOUT_MS = 120_000
 
 
@@ -142,7 +144,11 @@ class OfflineRouter:
         host = urlparse(url).hostname or ""
         if host in ("127.0.0.1", "localhost") or url.startswith(("data:", "blob:", "about:")):
             return route.continue_()
-        got = self.resolve(url)
+        try:
+            got = self.resolve(url)
+        except Exception as e:  # a route left unanswered would hang the page: answer, and say why
+            self.aborted.append(f"{url} ({type(e).__name__}: {e})")
+            return route.abort()
         if got is None:
             self.aborted.append(url)
             return route.abort()
@@ -306,11 +312,27 @@ def visited(browser, server, book_html, pages):
         # level it left); requests the router refused are counted separately, in "_aborted".
         page.on("requestfailed", lambda r, e=errors: e.append(f"request failed: {r.url} ({r.failure})")
                 if "ERR_ABORTED" not in (r.failure or "") else None)
+        # requests still open, so that a page that never falls quiet says what it waits for
+        pending: dict = {}
+        page.on("request", lambda r, p=pending: p.__setitem__(id(r), r.url))
+        page.on("requestfinished", lambda r, p=pending: p.pop(id(r), None))
+        page.on("requestfailed", lambda r, p=pending: p.pop(id(r), None))
         page.goto(urljoin(server, rel), wait_until="load", timeout=NAV_TIMEOUT_MS)
         try:
             page.wait_for_load_state("networkidle", timeout=NAV_TIMEOUT_MS)
-        except PlaywrightTimeout:  # named in the report, so the failing test says which page
-            errors.append(f"network still busy {NAV_TIMEOUT_MS / 1000:.0f} s after the page loaded")
+        except PlaywrightTimeout:
+            # "network idle" is only when to look: a page of the book still waiting for one of its
+            # own files is broken (an error, naming the page and the files); otherwise (open
+            # requests only to third-party stand-ins served by this test's router, or none that
+            # the page reported) it is inspected all the same, with a warning naming them (seen in
+            # full runs, never alone)
+            own = sorted(u for u in pending.values() if urlparse(u).hostname in ("127.0.0.1", "localhost"))
+            msg = (f"{rel}: network still busy {NAV_TIMEOUT_MS / 1000:.0f} s after the page loaded, "
+                   f"waiting for {(own or sorted(pending.values()))[:5]}")
+            if own:
+                errors.append(msg)
+            else:
+                warnings.warn(msg)
         report[rel] = {"errors": errors, **_inspect(page)}
         page.close()
     ctx.close()

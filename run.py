@@ -112,8 +112,11 @@ def build_book() -> None:
     # Built from the repository root so chapters/ and book/ are both in the source tree.
     # -W -n: any warning (broken reference, missing glue key, unknown citation) fails the build;
     # --keep-going: report all of them in one run instead of stopping at the first.
+    # --all: Sphinx re-reads (and so re-executes) only pages whose source changed, but every page
+    # also depends on the package, the manifest (a walk added with `walktraj add`) and the data;
+    # without it a rebuild silently keeps the previous run's numbers.
     run([BIN / "jupyter-book", "build", ".", "--config", "book/_config.yml", "--toc", "book/_toc.yml",
-         "-W", "-n", "--keep-going"])
+         "-W", "-n", "--keep-going", "--all"])
     if not BOOK_HTML.is_file():
         raise StepFailed(f"the build reported success but {BOOK_HTML} does not exist")
     print(f"    built in {time.monotonic() - t0:.0f} s: {BOOK_HTML}")

@@ -63,3 +63,22 @@ def test_every_cited_key_is_in_the_bibliography():
                 if key not in known:
                     unknown.setdefault(str(p.relative_to(ROOT)), []).append(key)
     assert not unknown, f"citation keys missing from book/references.bib: {unknown}"
+
+
+def test_run_py_rebuilds_every_page(monkeypatch, tmp_path):
+    """`run.py book` re-executes every chapter: Sphinx re-reads only pages whose source changed,
+    but the pages also depend on the package and the manifest (`walktraj add` then `run.py book`
+    must show the new walk), so an incremental build would keep the previous numbers."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("run_py", ROOT / "run.py")
+    run_py = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(run_py)
+    calls = []
+    monkeypatch.setattr(run_py, "run", lambda cmd, **kw: calls.append([str(c) for c in cmd]))
+    html = tmp_path / "index.html"
+    html.write_text("<html></html>")
+    monkeypatch.setattr(run_py, "BOOK_HTML", html)
+    run_py.build_book()
+    (cmd,) = [c for c in calls if "build" in c]
+    assert "--all" in cmd and {"-W", "-n", "--keep-going"} <= set(cmd)

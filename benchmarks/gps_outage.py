@@ -3,9 +3,11 @@ fusion (final run and own sensors) and the EKF.
 
 Real walks with good GPS are scored against the withheld fix; synthetic walks (``walktraj.simulate``)
 against the true position. Outages start every 10 s along each walk (``fusion.outage_windows``).
+Against a withheld fix the EKF is scored twice: on the fix it predicts (its position plus its
+estimate of the fix's correlated error) and on its position, as the thesis fusion is.
 
-Target (issue 6): EKF median error at the end of 60 s outages at most half that of the thesis fusion
-(its final run, the one the thesis shows).
+Target (Chapter 5, ``fusion.OUTAGE_RATIO_TARGET``): EKF median error at the end of 60 s outages at
+most half that of the thesis fusion (its final run, the one the thesis shows).
 
 Run: ``WALKTRAJ_DATA_MIRROR=../shared/data .venv/bin/python benchmarks/gps_outage.py [--sims N]``
 """
@@ -20,7 +22,7 @@ import pandas as pd
 
 from walktraj import datasets, fusion, simulate
 
-TARGET_RATIO = 0.5
+TARGET_RATIO = fusion.OUTAGE_RATIO_TARGET
 
 
 def real_walks() -> tuple[pd.DataFrame, list[str]]:
@@ -47,14 +49,15 @@ def synthetic_walks(n: int, duration_s: float) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
-def verdict(df: pd.DataFrame, name: str) -> dict:
+def verdict(df: pd.DataFrame, name: str, ekf_label: str = "EKF") -> dict:
     med = df[df.duration_s == 60].groupby("method").error_m.median()
-    ekf, th = float(med["EKF"]), float(med[fusion.THESIS_FINAL.label])
+    ekf, th = float(med[ekf_label]), float(med[fusion.THESIS_FINAL.label])
     ratio = ekf / th
     ok = ratio <= TARGET_RATIO
-    print(f"{name}: 60 s median EKF {ekf:.2f} m, thesis final run {th:.2f} m, ratio {ratio:.2f} "
+    print(f"{name}: 60 s median {ekf_label} {ekf:.2f} m, thesis final run {th:.2f} m, ratio {ratio:.2f} "
           f"(target <= {TARGET_RATIO}): {'PASS' if ok else 'FAIL'}")
-    return {"set": name, "ekf_60s_median_m": ekf, "thesis_60s_median_m": th, "ratio": ratio, "pass": ok}
+    return {"set": name, "ekf_scored_on": ekf_label, "ekf_60s_median_m": ekf, "thesis_60s_median_m": th,
+            "ratio": ratio, "pass": ok}
 
 
 def main() -> None:
@@ -71,6 +74,7 @@ def main() -> None:
     if len(real):
         print(fusion.outage_table(real).round(2).to_string())
         out.append(verdict(real, "real walks vs withheld fix"))
+        out.append(verdict(real, "real walks vs withheld fix", fusion.EKF_POSITION))
     t0 = time.perf_counter()
     sims = synthetic_walks(args.sims, args.sim_duration)
     print(f"\nsynthetic walks: {', '.join(sims.walk.unique())}  [{time.perf_counter() - t0:.1f} s]")

@@ -39,10 +39,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy import signal
+from scipy.special import ndtri
 
 from ._rows import dot_rows
 from .angles import wrap180, wrap360
 from .geo import LocalPlane, destination_geodesic, destination_spherical
+from .steps import THESIS_STEP_PROGRAM_M
 from .track import Track
 
 #: The thesis' fusion weights (eq. 6.2.2 and 6.2.4), "from multiple experiments".
@@ -51,16 +53,19 @@ THESIS_ALPHA_P = 0.8
 #: The thesis program's update rates, in gyro samples: heading every 2nd, position every 100th.
 THESIS_HEADING_EVERY = 2
 THESIS_POSITION_EVERY = 100
-#: The program's step size (m) for its step speed.
-THESIS_STEP_M = 0.7
+#: The program's step size (m) for its step speed (its text says 0.65 m; Chapter 4).
+THESIS_STEP_M = THESIS_STEP_PROGRAM_M
 #: A held GPS fix older than this (s) does not update the thesis fusion (SensorLog repeats the
 #: last fix on every row; withheld or lost fixes must not be re-applied).
 MAX_FIX_AGE_S = 1.5
 #: CoreLocation's horizontal accuracy read as a 68 % radius: per-axis sigma = h_acc / this.
 ACC68_PER_SIGMA = 1.515
-#: Chi-square gates (99.9 %) for the EKF's 2-D GPS and 1-D compass innovations.
-GATE_GPS = 13.82
-GATE_COMPASS = 10.83
+#: Probability mass of the EKF's chi-square gates: an innovation further out is rejected.
+GATE_PROB = 0.999
+#: The gates for the 2-D GPS and the 1-D compass innovation: chi-square quantiles at GATE_PROB
+#: (2 degrees of freedom: -2 ln(1 - p); 1: the squared normal quantile of (1 + p) / 2).
+GATE_GPS = float(-2.0 * math.log(1.0 - GATE_PROB))
+GATE_COMPASS = float(ndtri(0.5 * (1.0 + GATE_PROB)) ** 2)
 
 METHODS = ("pdr", "thesis", "ekf")
 
@@ -833,7 +838,15 @@ def initial_heading_from_gps(t_gyro, cum_h, step_times_s, step_lengths_m, gps_t,
     return float(wrap360(np.degrees(theta))), float(max(sd, 2.0))
 
 
-def good_gps(walk, max_median_acc_m: float = 10.0, min_fixes: int = 60, min_rate_hz: float = 0.5) -> bool:
+#: What :func:`good_gps` asks of a walk's GPS before scoring against it: the median reported
+#: accuracy (m), the number of fixes and their rate (Hz).
+GOOD_GPS_MEDIAN_ACC_M = 10.0
+GOOD_GPS_MIN_FIXES = 60
+GOOD_GPS_MIN_RATE_HZ = 0.5
+
+
+def good_gps(walk, max_median_acc_m: float = GOOD_GPS_MEDIAN_ACC_M, min_fixes: int = GOOD_GPS_MIN_FIXES,
+             min_rate_hz: float = GOOD_GPS_MIN_RATE_HZ) -> bool:
     """Whether a walk's GPS is good enough to evaluate against: at least ``min_fixes`` fixes at
     ``min_rate_hz`` or more, median reported accuracy at most ``max_median_acc_m``."""
     g = walk.gps
@@ -1302,6 +1315,12 @@ OUTAGE_DURATIONS_S = (30.0, 60.0, 120.0)
 OUTAGE_SPACING_S = 10.0
 #: No outage starts in the first ``OUTAGE_MARGIN_S`` of GPS (the filters are still converging).
 OUTAGE_MARGIN_S = 20.0
+#: The Chapter 5 target: the EKF's median error at the end of 60 s outages at most this fraction
+#: of the thesis fusion's (its final run).
+OUTAGE_RATIO_TARGET = 0.5
+#: Method label of the EKF scored on its position against a withheld fix (``"EKF"`` is scored on
+#: the fix it predicts there: position plus its estimate of the fix's correlated error).
+EKF_POSITION = "EKF, its position"
 
 
 def outage_windows(gps_t, duration_s: float, spacing_s: float = OUTAGE_SPACING_S,
@@ -1347,7 +1366,10 @@ def outage_evaluation(src: WalkSources, durations=OUTAGE_DURATIONS_S, spacing_s:
     """Error (m) at the end of simulated GPS outages for gyro dead reckoning, the thesis fusion and the EKF.
 
     For each outage ``(a, b]`` the GPS fixes inside it are withheld; the error is the distance between
-    each method's position at the last withheld fix and that fix. Gyro dead reckoning (no GPS at all)
+    each method's position at the last withheld fix and that fix. The EKF is scored twice there:
+    ``"EKF"`` on the fix it predicts (its position plus its estimate of the fix's correlated
+    error) and :data:`EKF_POSITION` on its position, like the other methods; against ``truth``
+    once, on its position. Gyro dead reckoning (no GPS at all)
     is re-anchored at the last fix before the outage, so it measures its drift over the outage. The
     thesis fusion is scored unsmoothed (its smoothing mixes in GPS, which an outage does not have).
     Each outage is a run of its own: the step lengths are fitted again without its fixes
@@ -1399,9 +1421,14 @@ def outage_evaluation(src: WalkSources, durations=OUTAGE_DURATIONS_S, spacing_s:
             ie = int(np.flatnonzero(np.isfinite(inp.gps_e) & (inp.t <= te + 1e-9))[-1])
             r = ekf(inp, noise, i_stop=ie + 1)
             # Against a withheld fix the EKF is scored on the fix it predicts (position plus its
-            # estimate of the fix's correlated error); against the truth on its position.
-            pe, pn = (r.x[-1, 0], r.x[-1, 1]) if truth is not None else (r.x[-1, 0] + r.x[-1, 5], r.x[-1, 1] + r.x[-1, 6])
-            rows.append(base | dict(method="EKF", error_m=float(np.hypot(pe - ge[j], pn - gn[j]))))
+            # estimate of the fix's correlated error), and also on its position, as the other
+            # methods are (they have no model of the fix's error); against the truth on its position.
+            x = r.x[-1]
+            if truth is None:
+                rows.append(base | dict(method="EKF", error_m=float(np.hypot(x[0] + x[5] - ge[j], x[1] + x[6] - gn[j]))))
+                rows.append(base | dict(method=EKF_POSITION, error_m=float(np.hypot(x[0] - ge[j], x[1] - gn[j]))))
+            else:
+                rows.append(base | dict(method="EKF", error_m=float(np.hypot(x[0] - ge[j], x[1] - gn[j]))))
     return pd.DataFrame(rows, columns=["walk", "duration_s", "start_s", "t_eval_s", "method", "error_m"])
 
 

@@ -20,6 +20,8 @@ def _style(label: str) -> dict:
         return dict(color="lightcoral", lw=0.8)
     if label.startswith("thesis fusion") and "own" in label:
         return dict(color="tab:orange", lw=1.2)
+    if label.startswith("EKF") and "position" in label:  # the EKF scored on its position
+        return dict(color="mediumpurple", lw=1.2)
     for k, v in _STYLE.items():
         if label.startswith(k):
             return v

@@ -231,9 +231,18 @@ def test_duplicate_timestamps_repaired(tmp_path):
 
 
 def test_backwards_timestamps_repaired(tmp_path):
-    p = write(tmp_path, "walk.csv", f"{HEADER}\n" + plain_rows([0, 0.1, 0.2, 0.15, 0.18, 0.3]))
+    """A clock step back: the rows going back before the earlier maximum are dropped."""
+    p = write(tmp_path, "walk.csv", f"{HEADER}\n" + plain_rows([0, 0.1, 0.2, 0.3, 0.15, 0.18, 0.4, 0.5]))
     w = walktraj.load(p)
-    assert np.allclose(w.accel.t, [0, 0.1, 0.2, 0.3]) and kinds(w) == {"backwards-timestamp": 2}
+    assert np.allclose(w.accel.t, [0, 0.1, 0.2, 0.3, 0.4, 0.5]) and kinds(w) == {"backwards-timestamp": 2}
+
+
+def test_one_timestamp_far_ahead_drops_only_that_row(tmp_path):
+    """One row written an hour ahead: dropping it keeps the rows after it (the running-maximum
+    rule alone would drop every one of them until the clock caught up)."""
+    t = np.r_[np.arange(50) * 0.1, 3600.0, 5.0 + np.arange(50) * 0.1]
+    w = walktraj.load(write(tmp_path, "walk.csv", f"{HEADER}\n" + plain_rows(t)))
+    assert len(w.accel) == 100 and w.accel.t.max() < 10 and kinds(w) == {"backwards-timestamp": 1}
 
 
 def test_gap_reported_in_summary_and_info(tmp_path, capsys):
@@ -336,3 +345,83 @@ def test_folder_holding_one_zip_loads_it(tmp_path):
     with zipfile.ZipFile(z, "w") as f:
         f.writestr("walk.csv", f"{HEADER}\n" + plain_rows([0, 0.1]))
     assert len(walktraj.load(tmp_path).accel) == 2
+
+
+# --- cells and rows that are damaged ------------------------------------------------------------
+
+def _sensorlog_cells(n, edit):
+    """A crafted 2015 SensorLog with ``edit(rows)`` applied to its data rows (lists of strings)."""
+    lines = sensorlog_2015(n).rstrip("\n").split("\n")
+    rows = [line.split(",") for line in lines[1:]]
+    edit(rows)
+    return lines[0] + "\n" + "\n".join(",".join(r) for r in rows) + "\n"
+
+
+@pytest.mark.parametrize("cell", ["", "nan", "inf"])
+def test_sensorlog_empty_or_non_finite_accel_cell_drops_the_row_counted(tmp_path, cell):
+    col = COLS_2015.index("accelerometerAccelerationX")
+
+    def edit(rows):
+        rows[4][col] = cell
+
+    w = walktraj.load(write(tmp_path, "log.csv", _sensorlog_cells(9, edit)))
+    assert len(w.accel) == 8 and np.isfinite(w.accel.xyz).all() and kinds(w) == {"missing-value": 1}
+
+
+def test_sensorlog_non_finite_gyro_cell_drops_that_gyro_sample_only(tmp_path):
+    col = COLS_2015.index("gyroRotationZ")
+
+    def edit(rows):
+        rows[2][col] = "inf"
+
+    w = walktraj.load(write(tmp_path, "log.csv", _sensorlog_cells(9, edit)))
+    assert len(w.accel) == 9 and len(w.gyro) == 8 and np.isfinite(w.gyro.xyz).all()
+    assert [(r.stream, r.kind) for r in w.repairs] == [("gyro", "missing-value")]
+
+
+def test_row_with_fewer_fields_names_its_line_and_count(tmp_path):
+    def edit(rows):
+        rows[3] = rows[3][:-3]  # file line 5
+
+    with pytest.raises(LogFormatError, match=r"line 5: 23 fields, expected 26 like the header") as e:
+        walktraj.load(write(tmp_path, "log.csv", _sensorlog_cells(9, edit)))
+    assert "log.csv" in str(e.value)
+
+
+def test_row_with_another_separator_names_its_line(tmp_path):
+    def edit(rows):
+        rows[6] = [";".join(rows[6])]  # file line 8: one field
+
+    with pytest.raises(LogFormatError, match=r"line 8: 1 field, expected 26"):
+        walktraj.load(write(tmp_path, "log.csv", _sensorlog_cells(9, edit)))
+
+
+def test_whole_file_with_another_separator_says_which(tmp_path):
+    p = write(tmp_path, "log.csv", sensorlog_2015(9).replace(",", ";"))
+    with pytest.raises(LogFormatError, match=r"separated by ';', expected ','"):
+        walktraj.load(p)
+
+
+def test_duplicate_column_is_named(tmp_path):
+    p = write(tmp_path, "walk.csv", "time_s,ax,ay,ax\n" + plain_rows([0, 0.1, 0.2]))
+    with pytest.raises(LogFormatError, match=r"column 'ax' appears twice"):
+        walktraj.load(p)
+
+
+def test_sensorlog_cut_inside_its_last_number_is_dropped(tmp_path):
+    """SensorLog ends every line: without a final newline the last line is a cut write, even when
+    the cut leaves its field count intact (here inside the last number)."""
+    text = sensorlog_2015(6)
+    p = write(tmp_path, "log.csv", text[:-3])
+    w = walktraj.load(p)
+    assert len(w.accel) == 5 and kinds(w) == {"truncated-last-line": 1}
+
+
+def test_value_beyond_any_phone_sensor_range_is_dropped_and_reported(tmp_path):
+    col = COLS_2015.index("accelerometerAccelerationY")
+
+    def edit(rows):
+        rows[5][col] = "1e30"
+
+    w = walktraj.load(write(tmp_path, "log.csv", _sensorlog_cells(9, edit)))
+    assert len(w.accel) == 8 and np.abs(w.accel.xyz).max() < 20 and kinds(w) == {"out-of-range": 1}

@@ -52,7 +52,7 @@ def test_row_with_too_many_fields_still_fails_naming_its_line(tmp_path, monkeypa
     p.write_text("\n".join(lines))
     monkeypatch.setattr(common, "STREAM_MIN_BYTES", 0)
     monkeypatch.setattr(common, "STREAM_CHUNK_ROWS", 16)
-    with pytest.raises(LogFormatError, match="Expected 82 fields in line 101, saw 83"):
+    with pytest.raises(LogFormatError, match="line 101: 83 fields, expected 82 like the header"):
         walktraj.load(p)
 
 
@@ -216,3 +216,24 @@ def test_fast_path_takes_crlf_bom_and_blank_lines(tmp_path, monkeypatch, variant
     a, b = walk_arrays(whole), walk_arrays(chunked)
     assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
     assert whole.meta == chunked.meta and whole.repairs == chunked.repairs
+
+
+def test_row_with_too_few_fields_fails_naming_its_line(tmp_path, monkeypatch):
+    """usecols would fill a short row's missing kept cells with NaN, silently: the scan sees it."""
+    p = short_log(tmp_path, "v5", 5.0)
+    lines = p.read_text().split("\n")
+    lines[100] = lines[100].rsplit(",", 3)[0]  # file line 101, three fields short
+    p.write_text("\n".join(lines))
+    monkeypatch.setattr(common, "STREAM_MIN_BYTES", 0)
+    monkeypatch.setattr(common, "STREAM_CHUNK_ROWS", 16)
+    with pytest.raises(LogFormatError, match="line 101: 79 fields, expected 82 like the header"):
+        walktraj.load(p)
+
+
+@pytest.mark.parametrize("block", [7, 64, 4096])
+def test_scan_sees_a_short_line_but_not_a_blank_one(tmp_path, block):
+    p = tmp_path / "x.csv"
+    p.write_bytes(b"a,b,c\r\n1,2,3\r\n\r\n\n4,5,6\r\n")
+    assert not common.scan_fields(p, ",", 3, block_bytes=block).too_few
+    p.write_bytes(b"a,b,c\n1,2,3\n4,5\n6,7,8\n")
+    assert common.scan_fields(p, ",", 3, block_bytes=block).too_few

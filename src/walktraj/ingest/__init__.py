@@ -20,11 +20,15 @@ what was expected; everything a reader changes is counted in ``walk.repairs``.
 """
 from __future__ import annotations
 
+import math
 import os
 import zipfile
+from dataclasses import replace
 from pathlib import Path
 
-from ..walk import Walk
+import numpy as np
+
+from ..walk import G0, Repair, Walk
 from ._common import HEAD_BYTES, Container, LogFormatError, looks_binary, quote
 from .oxford import is_oxford_accel, is_oxford_steps, is_oxford_validation, read_oxford_folder, read_oxford_validation
 from .phyphox import SENSOR_FILES, is_phyphox_header, read_phyphox_file, read_phyphox_folder
@@ -83,10 +87,37 @@ def load(path) -> Walk:
     if not p.exists():
         raise LogFormatError(p, "no such file or folder")
     if p.is_dir():
-        return _load_container(Container.from_dir(p), p)
+        return drop_impossible(_load_container(Container.from_dir(p), p))
     if zipfile.is_zipfile(p):
-        return _load_container(Container.from_zip(p), p)
-    return _load_file(p, _head(p, HEAD_BYTES))
+        return drop_impossible(_load_container(Container.from_zip(p), p))
+    return drop_impossible(_load_file(p, _head(p, HEAD_BYTES)))
+
+
+#: The largest full-scale range of phone motion sensors: accelerometers up to 16 g, gyroscopes up
+#: to 2000 degrees/s, magnetometers up to about 4900 µT (e.g. AKM's AK099xx). A reading above twice
+#: that (room for a calibration offset) cannot come from the sensor: a corrupted cell.
+FULL_SCALE = {"accel": 16.0 * G0, "gyro": math.radians(2000.0), "mag": 4912.0}
+
+
+def drop_impossible(walk: Walk) -> Walk:
+    """The walk without motion samples beyond twice :data:`FULL_SCALE`, each drop reported.
+
+    One absurd value (``1e30`` in a cell) would otherwise pass every later stage and, for
+    example, swamp a filter's output; a corrupted cell is dropped like an empty one.
+    """
+    out = {}
+    for name, limit in FULL_SCALE.items():
+        s = getattr(walk, name)
+        if s is None or not len(s):
+            continue
+        bad = (np.abs(s.xyz) > 2.0 * limit).any(axis=1)
+        if bad.any():
+            walk.repairs.append(Repair(name, "out-of-range", int(bad.sum()),
+                                       f"samples beyond twice the largest full-scale range of phone sensors "
+                                       f"({2.0 * limit:g} in this stream's units) dropped, the first at "
+                                       f"{float(s.t[np.flatnonzero(bad)[0]]):.3f} s"))
+            out[name] = s.select(~bad)
+    return replace(walk, **out) if out else walk
 
 
 def _check_head(label, head: bytes) -> str:

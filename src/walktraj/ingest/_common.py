@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import io
+import re
 import threading
 import warnings
 from dataclasses import dataclass
@@ -31,6 +32,16 @@ class LogFormatError(ValueError):
 def require_columns(path, df: pd.DataFrame, required, what: str = "") -> None:
     """Raise :class:`LogFormatError` naming the first missing column."""
     missing = [c for c in required if c not in df.columns]
+    if missing and len(df.columns) == 1:
+        # the whole header came out as one field: another separator
+        seps = [c for c in (";", "\t", "|", ",") if c in str(df.columns[0])]
+        if seps:
+            raise LogFormatError(path, f"the header is one field: its fields are separated by {seps[0]!r}, "
+                                 f"expected ','{' for ' + what if what else ''}", line=1)
+    dups = {m.group(1) for c in map(str, df.columns) if (m := re.fullmatch(r"(.+)\.\d+", c)) and m.group(1) in df.columns}
+    if dups:
+        # pandas renames a repeated column "x" to "x.1"
+        raise LogFormatError(path, f"column {sorted(dups)[0]!r} appears twice in the header", column=sorted(dups)[0])
     if missing:
         raise LogFormatError(
             path,
@@ -90,9 +101,12 @@ def drop_truncated_last_row(path, df: pd.DataFrame, required, repairs: list[Repa
 def clean_times(t: np.ndarray, stream: str, repairs: list[Repair], path=None) -> np.ndarray:
     """Indices that keep a stream's timestamps strictly increasing, with the repairs reported.
 
-    Duplicate timestamps (the same sample written twice) keep their first row; a timestamp that
-    goes backwards (clock step, out-of-order write) is dropped together with every row until the
-    clock passes its previous maximum again. NaN timestamps are dropped. Each is counted.
+    Duplicate timestamps (the same sample written twice) keep their first row. Rows out of order
+    are dropped, as few as two vectorised rules allow: either every row that goes back before an
+    earlier row (right after a clock step back), or every row that lies after a later row (right
+    for one row written with a wrong, far-ahead time, which the first rule would follow by
+    dropping every good row until the clock caught up with it); whichever keeps more rows. NaN
+    timestamps are dropped. Each is counted.
 
     Parameters
     ----------
@@ -104,7 +118,6 @@ def clean_times(t: np.ndarray, stream: str, repairs: list[Repair], path=None) ->
     ndarray of int
         Row indices to keep.
     """
-    n = len(t)
     finite = np.isfinite(t)
     if not finite.all():
         repairs.append(Repair(stream, "missing-timestamp", int((~finite).sum()),
@@ -117,16 +130,26 @@ def clean_times(t: np.ndarray, stream: str, repairs: list[Repair], path=None) ->
         return idx
     prev_max = np.maximum.accumulate(np.concatenate([[-np.inf], tt[:-1]]))
     dup = tt == prev_max
-    back = tt < prev_max
     if dup.any():
         repairs.append(Repair(stream, "duplicate-timestamp", int(dup.sum()),
                               "rows repeating an earlier timestamp dropped (first kept)"))
+    # rule 1: below the maximum so far; rule 2: above the minimum of the rows after it
+    back = tt < prev_max
+    next_min = np.minimum.accumulate(np.concatenate([tt[1:], [np.inf]])[::-1])[::-1]
+    ahead = (tt > next_min) & ~dup
     if back.any():
+        kept = idx[~(dup | ahead)]
+        # what is left can still repeat a time (a dropped row stood between equal ones)
+        rep = np.r_[False, np.diff(t[kept]) <= 0]
+        n_ahead = int(ahead.sum() + rep.sum())
+        if n_ahead < back.sum():
+            repairs.append(Repair(stream, "backwards-timestamp", n_ahead,
+                                  "rows whose timestamp lies after a later row's dropped (fewer than the "
+                                  f"{int(back.sum())} rows going back before an earlier one)"))
+            return kept[~rep]
         repairs.append(Repair(stream, "backwards-timestamp", int(back.sum()),
                               "rows whose timestamp goes back before an earlier row dropped"))
-    keep = ~(dup | back)
-    assert n >= 0
-    return idx[keep]
+    return idx[~(dup | back)]
 
 
 def collapse_repeats(t: np.ndarray) -> np.ndarray:
@@ -280,13 +303,22 @@ def _parent(name: str) -> str:
 
 
 def read_csv_text(label, raw: bytes, repairs: list[Repair], *, what: str = "CSV", sep: str = ",",
-                  header="infer", names=None, comment=None, decimal: str = ".") -> pd.DataFrame:
+                  header="infer", names=None, comment=None, decimal: str = ".",
+                  line_ends: bool = False) -> pd.DataFrame:
     """One CSV's bytes as a frame, with a cut-off last line dropped and reported.
 
-    Raises :class:`LogFormatError` for an empty file, binary data or a malformed table. The frame's
-    index is the data row number (0 = first row after the header), so
-    ``numeric(..., header_lines=h)`` names file lines. Parsed from the bytes (pandas' C reader);
-    only the first and last lines are decoded here.
+    Raises :class:`LogFormatError` for an empty file, binary data, a row with more or fewer
+    fields than the header (:func:`field_count_error`; pandas would fill a short row with
+    empty cells, silently) or a malformed table. The frame's index is the data row number
+    (0 = first row after the header), so ``numeric(..., header_lines=h)`` names file lines.
+    Parsed from the bytes (pandas' C reader); only the first and last lines are decoded here.
+
+    Parameters
+    ----------
+    line_ends : bool
+        The writer ends every line with a newline (SensorLog): a file without a final newline was
+        cut during a write, even where the cut left the last line's field count intact (inside
+        its last number), so that line is dropped and reported.
     """
     import io
     import re
@@ -300,13 +332,19 @@ def read_csv_text(label, raw: bytes, repairs: list[Repair], *, what: str = "CSV"
     if not raw.endswith(b"\n") and cut >= 0:
         head_text = raw[: min(len(raw), HEAD_BYTES)].decode("utf-8", errors="replace")
         tail_text = raw[cut + 1:].decode("utf-8", errors="replace")
-        if truncated_tail(head_text.split("\n", hidx + 1)[hidx] + "\n" + tail_text,
-                          sep if sep != r"\s+" else None, 0):
+        if line_ends or truncated_tail(head_text.split("\n", hidx + 1)[hidx] + "\n" + tail_text,
+                                       sep if sep != r"\s+" else None, 0):
             nline = raw.count(b"\n") + 1
             raw = raw[: cut + 1]
             repairs.append(Repair("file", "truncated-last-line", 1,
                                   f"line {nline} of {Path(str(label).replace('!', '/')).name} ends early "
                                   "(a write cut off); dropped"))
+    if names is None and len(sep) == 1:
+        bad = field_count_error(raw, sep, hidx, comment)
+        if bad is not None:
+            line, found, expected = bad
+            raise LogFormatError(label, f"{found} field{'s' if found != 1 else ''}, expected {expected} like the "
+                                 f"header (fields separated by {sep!r}) in a {what}", line=line)
     kw = dict(sep=sep, header=header, names=names, comment=comment, skipinitialspace=True,
               low_memory=False, decimal=decimal)
     try:
@@ -321,6 +359,62 @@ def read_csv_text(label, raw: bytes, repairs: list[Repair], *, what: str = "CSV"
         m = re.search(r"line (\d+)", msg)
         raise LogFormatError(label, f"not a well-formed {what}: {msg[:160]}",
                              line=int(m.group(1)) if m else None) from None
+
+
+#: Bytes per block of :func:`field_count_error` (each block ends at a line end).
+FIELD_BLOCK_BYTES = 4 << 20
+
+
+def field_count_error(raw: bytes, sep: str, header_index: int = 0, comment: str | None = None,
+                      block_bytes: int | None = None) -> tuple[int, int, int] | None:
+    """The first line whose field count differs from the header's, as (line, found, expected).
+
+    Counted with numpy on the bytes, block by block (each block ends at a line end). Blank lines,
+    lines before the header and comment lines are not counted (pandas skips them too); a file
+    with a double quote is not checked (a quoted field may hold the separator). None when every
+    line matches.
+
+    Parameters
+    ----------
+    raw : bytes
+        The file.
+    sep : str
+        One-character separator.
+    header_index : int
+        0-based line of the header (with ``header=None``: the first line, a data row).
+    comment : str, optional
+        Comment character (a line starting with it is not a row).
+    """
+    if b'"' in raw:
+        return None
+    code, ccode = ord(sep), (ord(comment) if comment else -1)
+    bs = block_bytes or FIELD_BLOCK_BYTES
+    expected, line0, pos, n = None, 1, 0, len(raw)
+    view = memoryview(raw)
+    while pos < n:
+        end = raw.find(b"\n", min(pos + bs, n) - 1)
+        end = n if end < 0 else end + 1
+        b = np.frombuffer(view[pos:end], dtype=np.uint8)
+        nl = np.flatnonzero(b == 10)
+        stops = np.r_[nl, len(b)] if (len(nl) == 0 or nl[-1] != len(b) - 1) else nl  # last line: no newline
+        starts = np.r_[0, stops[:-1] + 1]
+        seps = np.flatnonzero(b == code)
+        per_line = np.diff(np.searchsorted(seps, np.r_[0, stops]))
+        length = stops - starts
+        first = b[np.minimum(starts, len(b) - 1)]
+        blank = (length == 0) | ((length == 1) & (first == 13)) | ((length == 2) & (first == 32))
+        lines = line0 + np.arange(len(starts))
+        counted = ~blank & (first != ccode) & (lines > header_index + 1)
+        if expected is None and (lines == header_index + 1).any():
+            expected = int(per_line[lines == header_index + 1][0]) + 1
+        if expected is not None:
+            wrong = np.flatnonzero(counted & (per_line + 1 != expected))
+            if len(wrong):
+                i = int(wrong[0])
+                return int(lines[i]), int(per_line[i]) + 1, expected
+        line0 += len(starts)
+        pos = end
+    return None
 
 
 def int_times(label, df: pd.DataFrame, column: str, header_lines: int = 1) -> np.ndarray:
@@ -422,7 +516,7 @@ def read_csv_streamed(path, keep, *, sep: str = ",", chunk_rows: int | None = No
         return None
     if scan.quoted:  # separators cannot be counted: every column is tokenised
         return _read_chunks(src, keep, None, encoding="utf-8", **kw)
-    if scan.too_many:
+    if scan.too_many or scan.too_few:  # the whole-file reader names the line
         return None
     if scan.padded:
         got = _read_chunks(src, keep, cols, encoding="utf-8", **kw)
@@ -474,6 +568,8 @@ class FieldScan:
         A double quote occurs (a quoted field may hold the separator: counts are not meaningful).
     too_many : bool
         Some line has more fields than the header.
+    too_few : bool
+        Some line that is not blank has fewer fields than the header.
     padded : bool
         Some field starts with a space or tab (``skipinitialspace`` changes the parse).
     """
@@ -481,6 +577,7 @@ class FieldScan:
     quoted: bool
     too_many: bool
     padded: bool
+    too_few: bool = False
 
 
 def scan_fields(path, sep: str, nfields: int, block_bytes: int | None = None) -> FieldScan:
@@ -501,8 +598,9 @@ def scan_fields(path, sep: str, nfields: int, block_bytes: int | None = None) ->
     view = memoryview(buf)
     code = ord(sep)
     carry = 0  # separators of the line that runs on into the next block
+    carry_len = 0  # and its bytes so far
     prev = 10  # the byte before the block (the file starts a line)
-    too_many = padded = False
+    too_many = padded = too_few = False
     with open(path, "rb", buffering=0) as f:
         while True:
             n = f.readinto(buf)
@@ -520,14 +618,20 @@ def scan_fields(path, sep: str, nfields: int, block_bytes: int | None = None) ->
             prev = int(b[-1])
             if len(ends) == 0:
                 carry += len(seps)
+                carry_len += n
                 continue
             # separators before each line end, minus those before the previous one: per line
             upto = np.searchsorted(seps, ends)
             per_line = np.diff(upto, prepend=0)
             per_line[0] += carry
             too_many = too_many or bool(per_line.max() > nfields - 1)
+            if not too_few:  # a short line that is not blank ("" or a lone "\r")
+                length = np.diff(ends, prepend=-1)
+                length[0] += carry_len
+                too_few = bool(((per_line < nfields - 1) & (length > 2)).any())
             carry = len(seps) - int(upto[-1])
-    return FieldScan(False, too_many or carry > nfields - 1, padded)
+            carry_len = n - 1 - int(ends[-1])
+    return FieldScan(False, too_many or carry > nfields - 1, padded, too_few)
 
 
 class _LastByte(io.RawIOBase):

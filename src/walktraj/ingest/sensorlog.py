@@ -28,7 +28,7 @@ import pandas as pd
 from ..walk import (G0, GPS, Accelerometer, Attitude, Gyroscope, Magnetometer, Metadata,
                     PhoneHeading, Pedometer, Repair, Walk)
 from . import _common
-from ._common import (LogFormatError, clean_times, collapse_repeats, drop_truncated_last_row,
+from ._common import (LogFormatError, clean_times, collapse_repeats, drop_nan_rows, drop_truncated_last_row,
                       numeric, read_csv_streamed, read_csv_text, require_columns)
 
 INVALID = -9999.0
@@ -106,7 +106,9 @@ def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
         return t - t0_unix
 
     acc_g = np.column_stack([col(f"accelerometerAcceleration{a}") for a in "XYZ"])
-    accel = Accelerometer(from_reboot(t_acc_raw[keep]), -G0 * acc_g[keep],
+    # an empty, -9999, NaN or infinite cell: the row is dropped and counted
+    acc_g, t_acc = drop_nan_rows(acc_g[keep], t_acc_raw[keep], "accel", repairs, label)
+    accel = Accelerometer(from_reboot(t_acc), -G0 * acc_g,
                           source="accelerometerAccelerationX/Y/Z (g, iOS sign) -> m/s^2 specific force")
     walk_kw = {}
 
@@ -116,15 +118,15 @@ def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
     if has("gyroTimestamp_sinceReboot"):
         t = col("gyroTimestamp_sinceReboot")
         k = clean_times(t, "gyro", repairs)
-        w = np.column_stack([col(f"gyroRotation{a}") for a in "XYZ"])
-        walk_kw["gyro"] = Gyroscope(from_reboot(t[k]), w[k], source="gyroRotationX/Y/Z")
+        w, tk = drop_nan_rows(np.column_stack([col(f"gyroRotation{a}") for a in "XYZ"])[k], t[k], "gyro", repairs)
+        walk_kw["gyro"] = Gyroscope(from_reboot(tk), w, source="gyroRotationX/Y/Z")
 
     release("gyro")
     if has("magnetometerTimestamp_sinceReboot"):
         t = col("magnetometerTimestamp_sinceReboot")
         k = clean_times(t, "mag", repairs)
-        m = np.column_stack([col(f"magnetometer{a}") for a in "XYZ"])
-        walk_kw["mag"] = Magnetometer(from_reboot(t[k]), m[k], calibrated=False,
+        m, tk = drop_nan_rows(np.column_stack([col(f"magnetometer{a}") for a in "XYZ"])[k], t[k], "mag", repairs)
+        walk_kw["mag"] = Magnetometer(from_reboot(tk), m, calibrated=False,
                                       source="magnetometerX/Y/Z (raw CMMagnetometer)")
 
     release("magnetometer")
@@ -233,7 +235,8 @@ def _read_frame(label, path, fileobj, repairs: list[Repair]) -> pd.DataFrame:
         with open(path, "rb") as f:
             raw = f.read()
     # a last line cut off mid-write (fewer fields than the header) is dropped and reported here
-    return read_csv_text(label, raw, repairs, what="SensorLog CSV")
+    # SensorLog ends every line: no final newline means the last write was cut (even inside a number)
+    return read_csv_text(label, raw, repairs, what="SensorLog CSV", line_ends=True)
 
 
 def _logging_time_unix(label, df, col):

@@ -425,3 +425,16 @@ def test_value_beyond_any_phone_sensor_range_is_dropped_and_reported(tmp_path):
 
     w = walktraj.load(write(tmp_path, "log.csv", _sensorlog_cells(9, edit)))
     assert len(w.accel) == 8 and np.abs(w.accel.xyz).max() < 20 and kinds(w) == {"out-of-range": 1}
+
+
+def test_zip_with_several_logs_names_how_to_load_one_and_that_works(tmp_path):
+    z = tmp_path / "two.zip"
+    with zipfile.ZipFile(z, "w") as zf:
+        zf.writestr("a.csv", sensorlog_2015(9))
+        zf.writestr("b.csv", sensorlog_2015(7))
+    with pytest.raises(LogFormatError, match=r"load one of them, e\.g\. '.*two\.zip!a\.csv'"):
+        walktraj.load(z)
+    w = walktraj.load(f"{z}!b.csv")
+    assert len(w.accel) == 7 and w.source == f"{z}!b.csv"
+    with pytest.raises(LogFormatError, match=r"no such file or folder in the zip \(it holds: a\.csv, b\.csv\)"):
+        walktraj.load(f"{z}!c.csv")

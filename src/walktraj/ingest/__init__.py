@@ -67,6 +67,8 @@ def load(path) -> Walk:
     ----------
     path : str or os.PathLike
         A log file, a zip of one or of a per-sensor export, or a folder of per-sensor CSVs.
+        ``archive.zip!member`` (as messages name members) reads one log or export folder of a
+        zip that holds several.
 
     Returns
     -------
@@ -84,6 +86,10 @@ def load(path) -> Walk:
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"load() expects a path (str or os.PathLike), got {type(path).__name__}")
     p = Path(path)
+    if not p.exists() and "!" in str(path):
+        zpath, member = str(path).split("!", 1)
+        if Path(zpath).is_file() and zipfile.is_zipfile(zpath):
+            return drop_impossible(_load_member(Path(zpath), member))
     if not p.exists():
         raise LogFormatError(p, "no such file or folder")
     if p.is_dir():
@@ -159,6 +165,18 @@ def _load_file(p: Path, head: bytes) -> Walk:
     raise LogFormatError(p, f"unknown log format (first line {quote(line)}); {_supported()}", line=1)
 
 
+def _load_member(z: Path, member: str) -> Walk:
+    """One log file, or one export folder, of a zip (``archive.zip!member``)."""
+    c = Container.from_zip(z)
+    folder = member.strip("/")
+    names = [n for n in c.names if n == member] or [n for n in c.names if n.startswith(folder + "/")]
+    if not names:
+        listed = ", ".join(c.names[:8]) + (" ..." if len(c.names) > 8 else "")
+        raise LogFormatError(f"{z}!{member}", f"no such file or folder in the zip (it holds: {listed or 'nothing'})")
+    c.names = names
+    return _load_container(c, z)
+
+
 def _read_sensorlog_member(p: Path, name: str) -> Walk:
     """A SensorLog CSV inside a zip, read from the member as it unzips (no copy of it in memory)."""
     with zipfile.ZipFile(p) as z, z.open(name) as f:
@@ -220,8 +238,9 @@ def _load_container(c: Container, p: Path) -> Walk:
             cands[n] = lambda m=n: read_oxford_validation(c.label(m), c.read(m))
     if len(cands) > 1:
         names = [k.replace("/ (", " (") for k in cands]
+        how = f"'{p}!{names[0].split(' (')[0].rstrip('/')}'" if kind == "zip" else f"'{p / names[0].split(' (')[0].rstrip('/')}'"
         raise LogFormatError(p, f"{kind} holds {len(cands)} logs ({', '.join(names[:6])}"
-                                f"{' ...' if len(names) > 6 else ''}); load one of them")
+                                f"{' ...' if len(names) > 6 else ''}); load one of them, e.g. {how}")
     if cands:
         return next(iter(cands.values()))()
     zips = [n for n in c.names if n.lower().endswith(".zip")] if kind == "folder" else []

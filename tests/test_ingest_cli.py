@@ -3,6 +3,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 import walktraj.cli
@@ -46,3 +47,14 @@ def test_info_user_error_subprocess_has_no_traceback(tmp_path):
     r = subprocess.run([sys.executable, "-m", "walktraj", "info", str(p)], capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert r.stderr.strip().count("\n") == 0 and "line 3, column 'ay'" in r.stderr
+
+
+def test_info_shows_median_and_mean_rate(tmp_path, capsys):
+    """A clock that alternates 33/66 ms intervals: the median rate is not the samples per second."""
+    t = np.cumsum(np.tile([0.033, 0.066], 100))
+    p = tmp_path / "walk.csv"
+    p.write_text("time_s,ax,ay,az\n" + "\n".join(f"{x:.6f},0.1,0.2,9.8" for x in t) + "\n")
+    assert walktraj.cli.main(["info", str(p)]) == 0
+    row = next(line for line in capsys.readouterr().out.splitlines() if line.strip().startswith("accel"))
+    median, mean = map(float, row.split()[2:4])
+    assert abs(mean - 199 / (t[-1] - t[0])) < 0.01 and median != mean

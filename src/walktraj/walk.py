@@ -361,9 +361,13 @@ class Walk:
         streams = {}
         for name, s in self.streams().items():
             rate = s.rate_hz  # a median over the stream: once
+            mean = (len(s) - 1) / s.duration_s if len(s) > 1 and s.duration_s > 0 else float("nan")
             streams[name] = {
                 "count": len(s),
+                # median: the usual interval; mean: samples per second (they differ when a clock
+                # alternates intervals, e.g. the 2015 gyro's 33/66 ms)
                 "rate_hz": round(rate, 3) if np.isfinite(rate) else None,
+                "mean_rate_hz": round(mean, 3) if np.isfinite(mean) else None,
                 "start_s": round(float(s.t[0]), 3) if len(s) else None,
                 "duration_s": round(s.duration_s, 3),
                 "gaps": [[round(a, 3), round(b, 3)] for a, b in s.gaps()],

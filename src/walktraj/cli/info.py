@@ -30,12 +30,14 @@ def run(args) -> int:
     print(f"  start {s['start_utc'] or 'unknown (no absolute clock)'}, duration {s['duration_s']:.1f} s")
     if s["clock"]:
         print(f"  clock: {s['clock']}")
-    print(f"  {'stream':<16}{'count':>8}{'rate Hz':>10}{'start s':>10}{'duration s':>12}  gaps")
+    # median rate: 1 / the median interval; mean rate: samples per second over the stream
+    print(f"  {'stream':<16}{'count':>8}{'median Hz':>11}{'mean Hz':>9}{'start s':>10}{'duration s':>12}  gaps")
     for name, st in s["streams"].items():
         rate = f"{st['rate_hz']:.2f}" if st["rate_hz"] is not None else "-"
+        mean = f"{st['mean_rate_hz']:.2f}" if st.get("mean_rate_hz") is not None else "-"
         gaps = st["gaps"]
         shown = ", ".join(f"{a:.1f}-{b:.1f} s" for a, b in gaps[:3]) + (" ..." if len(gaps) > 3 else "")
-        print(f"  {name:<16}{st['count']:>8}{rate:>10}{st['start_s']:>10.2f}{st['duration_s']:>12.1f}  "
+        print(f"  {name:<16}{st['count']:>8}{rate:>11}{mean:>9}{st['start_s']:>10.2f}{st['duration_s']:>12.1f}  "
               f"{len(gaps)}{' (' + shown + ')' if gaps else ''}")
     if walk.pedometer is not None:
         print(f"  pedometer count: {walk.pedometer.count} steps")

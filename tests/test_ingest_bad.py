@@ -438,3 +438,16 @@ def test_zip_with_several_logs_names_how_to_load_one_and_that_works(tmp_path):
     assert len(w.accel) == 7 and w.source == f"{z}!b.csv"
     with pytest.raises(LogFormatError, match=r"no such file or folder in the zip \(it holds: a\.csv, b\.csv\)"):
         walktraj.load(f"{z}!c.csv")
+
+
+def test_plain_mag_calibrated_must_be_true_or_false(tmp_path):
+    p = write(tmp_path, "walk.csv", "# start_utc=2020-01-01T00:00:00+00:00\n# mag_calibrated=maybe\n"
+                                     f"{HEADER}\n" + plain_rows([0, 0.1, 0.2]))
+    with pytest.raises(LogFormatError, match=r"line 2: expected mag_calibrated=true or false, found 'maybe'"):
+        walktraj.load(p)
+
+
+def test_plain_unknown_column_is_reported_not_read(tmp_path):
+    p = write(tmp_path, "walk.csv", f"{HEADER},temp\n" + "\n".join(f"{t},0.1,0.2,9.8,21.5" for t in (0, 0.1, 0.2)) + "\n")
+    w = walktraj.load(p)
+    assert len(w.accel) == 3 and kinds(w) == {"unknown-column": 1} and "temp" in w.repairs[0].detail

@@ -97,6 +97,16 @@ def read_plain(c: Container, walk_name: str) -> Walk:
                                  column=missing)
     if df.empty:
         raise LogFormatError(label, "no data rows after the header", line=ncomment + 2)
+    known_cols = set(REQUIRED) | {c for cols in GROUPS.values() for c in cols}
+    extra = [str(c) for c in df.columns if c not in known_cols]
+    if extra:
+        repairs.append(Repair("file", "unknown-column", len(extra),
+                              f"columns walktraj-csv does not define, not read: {', '.join(extra[:6])}"))
+    cal = info.get("mag_calibrated", "").lower()
+    if cal not in ("", "true", "false"):
+        line = 1 + next(i for i, ln in enumerate(raw.decode("utf-8", "replace").split("\n")) if "mag_calibrated" in ln)
+        raise LogFormatError(label, f"expected mag_calibrated=true or false, found {info['mag_calibrated'][:40]!r}",
+                             line=line)
     hl = ncomment + 1
     t_raw = numeric(label, df, "time_s", header_lines=hl)
     tmiss = ~np.isfinite(t_raw)
@@ -127,7 +137,6 @@ def read_plain(c: Container, walk_name: str) -> Walk:
     if "gyro" in streams:
         kw["gyro"] = Gyroscope(streams["gyro"][0] - t0, streams["gyro"][1], source="walk.csv gx, gy, gz (rad/s)")
     if "mag" in streams:
-        cal = info.get("mag_calibrated", "").lower()
         kw["mag"] = Magnetometer(streams["mag"][0] - t0, streams["mag"][1], source="walk.csv mx, my, mz (µT)",
                                  calibrated=True if cal == "true" else False if cal == "false" else None)
     folder = c.folder_of(walk_name)

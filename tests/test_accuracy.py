@@ -30,6 +30,9 @@ def test_every_metric_for_both_methods(tmp_path):
     assert np.isfinite(df.value).all()
     table = accuracy.summary_table(df)
     assert (table["median |error|"] <= table["max"] + 1e-12).all()
+    # how much of the walk the GPS distance saw: a share of the true distance
+    cover = df[df.metric == "GPS distance coverage"]
+    assert list(cover.method) == ["raw GPS"] and 0.0 <= cover.value.item() <= 100.0
 
 
 def test_real_log_references_that_apply_and_only_those():

@@ -217,6 +217,47 @@ def test_bad_gps_is_not_used():
         steps.step_lengths(walk, r, "gps")
 
 
+def test_gps_displacement_over_speed_is_one_when_they_agree_and_shows_a_low_speed():
+    walk, _ = synthetic_walk(20, 2.0, bouts=((0.0, 60.0),), duration_s=61.0, seed=10)
+    walk = with_gps(walk, speed_mps=1.5)
+    agree = steps.gps_displacement_over_speed(walk, (10.0, 30.0))
+    assert np.allclose(list(agree.values()), 1.0, rtol=0.01)
+    walk.gps.speed_mps = 0.9 * walk.gps.speed_mps  # a receiver whose speed reads 10 % low
+    low = steps.gps_displacement_over_speed(walk, (10.0,))
+    assert np.isclose(low[10.0], 1 / 0.9, rtol=0.01)
+    # windows longer than the fixes span, and bad fixes, give NaN rather than a number
+    assert np.isnan(steps.gps_displacement_over_speed(walk, (120.0,))[120.0])
+    assert np.isnan(steps.gps_displacement_over_speed(with_gps(walk, 1.5, acc_m=35.0), (10.0,))[10.0])
+
+
+def test_one_step_matching_tolerance_for_every_chapter():
+    import inspect
+
+    from walktraj import accuracy
+
+    assert accuracy.STEP_MATCH_S is steps.STEP_MATCH_S
+    assert inspect.signature(steps.match_steps).parameters["tol_s"].default == steps.STEP_MATCH_S
+    # a detection just inside the tolerance matches, one just outside does not
+    hits, *_ = steps.match_steps(np.array([1.0 + 0.99 * steps.STEP_MATCH_S]), np.array([1.0]))
+    misses = steps.match_steps(np.array([1.0 + 1.01 * steps.STEP_MATCH_S]), np.array([1.0]))[1]
+    assert hits == 1 and misses == 1
+
+
+def test_errors_figure_draws_the_target_it_is_given():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import pandas as pd
+
+    from walktraj.plots import steps as plots
+
+    table = pd.DataFrame({"ours": [0.3, -0.5]}, index=["a", "b"])
+    fig = plots.errors_figure(table, "t", target_pct=steps.STEP_COUNT_TARGET_PCT)
+    levels = sorted(line.get_ydata()[0] for line in fig.axes[0].lines if line.get_linestyle() == ":")
+    assert levels == [-steps.STEP_COUNT_TARGET_PCT, steps.STEP_COUNT_TARGET_PCT]
+    assert not [line for line in plots.errors_figure(table, "t").axes[0].lines if line.get_linestyle() == ":"]
+
+
 # ---------------------------------------------------------------- real logs
 
 @pytest.fixture(scope="module")
@@ -282,10 +323,11 @@ def test_nonfinite_rows_are_bridged_and_reported():
 
 
 @pytest.mark.parametrize("rate", [15.0, 50.0])
-def test_foot_pad_walk_resampled_stays_within_2_percent(rate):
+def test_foot_pad_walk_resampled_meets_the_step_count_target(rate):
     walk = datasets.load("oxford-user1-hand")
     r = steps.detect_steps(steps.resample_walk(walk, rate))
-    assert abs(r.count - walk.reference_steps.count) <= 0.02 * walk.reference_steps.count
+    target = steps.STEP_COUNT_TARGET_PCT / 100
+    assert abs(r.count - walk.reference_steps.count) <= target * walk.reference_steps.count
 
 
 def test_resample_walk_rate_and_rotation():

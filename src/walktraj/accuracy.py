@@ -22,11 +22,7 @@ import numpy as np
 import pandas as pd
 
 from .angles import angdiff, interp_angle
-
-
-#: A detection within this time (s) of a true heel strike counts as that step (the vertical
-#: acceleration of a step peaks about a quarter step, ~0.15 s, after the heel strike).
-STEP_MATCH_S = 0.3
+from .steps import STEP_MATCH_S  # noqa: F401  (one matching tolerance for every chapter)
 
 
 def _path_length(e, n) -> float:
@@ -170,6 +166,12 @@ def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=No
     for method, key in (("thesis", "thesis_0.7m"), ("ours", "weinberg_gps"), ("raw GPS", "gps_m")):
         if np.isfinite(row[key]):
             add(method, "distance error", 100.0 * (row[key] - truth.distance_m) / truth.distance_m, "%")
+    # That GPS distance sums only the runs of good fixes (steps.gps_distance): the share of the
+    # true distance walked inside them says how much of the walk it saw at all.
+    gd = steps.gps_distance(w)
+    if gd is not None and truth.distance_m > 0:
+        covered = sum(np.interp(b, truth.t, cum) - np.interp(a, truth.t, cum) for a, b in gd.stretches)
+        add("raw GPS", "GPS distance coverage", 100.0 * covered / truth.distance_m, "% of true distance")
 
     # The end of each GPS outage of the walk: the error at the first fix after it.
     walked_in = {}
@@ -209,6 +211,10 @@ def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=No
         add(method, "heading 95th percentile |error|", np.percentile(np.abs(d), 95), "deg")
     return SyntheticResult(name, rows, herr)
 
+
+#: On a real walk with good GPS, outages are made by withholding the fixes of windows this long
+#: (s) (:func:`walktraj.fusion.outage_evaluation`).
+REAL_OUTAGE_S = 60.0
 
 #: Cross-validation blocks of :func:`withheld_track_errors`: this long (s) ...
 WITHHELD_BLOCK_S = 15.0
@@ -265,7 +271,7 @@ def evaluate_real(walk, truth: dict, walk_id: str, gyro_calibration=None, compas
       first and last points, in % of the stated distance;
     * the track, for a walk with good GPS: RMSE and maximum distance from fixes withheld in blocks
       (:func:`withheld_track_errors`), each method run without them, raw GPS interpolated across;
-    * the end of GPS outages, for a walk with good GPS: fixes withheld over 60 s windows
+    * the end of GPS outages, for a walk with good GPS: fixes withheld over :data:`REAL_OUTAGE_S` windows
       (:func:`walktraj.fusion.outage_evaluation`), the error against the withheld fix (itself a few
       metres off: a reference, not truth).
 
@@ -307,11 +313,12 @@ def evaluate_real(walk, truth: dict, walk_id: str, gyro_calibration=None, compas
         src = src or fusion.prepare(walk, gyro_calibration, compass_calibration)
         for method, metric, value in withheld_track_errors(walk, src):
             add(method, metric, value, "m", f"fixes withheld in {WITHHELD_BLOCK_S:g} s blocks")
-        out = fusion.outage_evaluation(src, durations=(60.0,), walk_id=walk_id)
+        out = fusion.outage_evaluation(src, durations=(REAL_OUTAGE_S,), walk_id=walk_id)
         names = {"EKF": "ours", fusion.THESIS_FINAL.label: "thesis"}
         for label, g in out.groupby("method"):
             if label in names:
-                add(names[label], "60 s outage end error (median)", g.error_m.median(), "m", "withheld GPS fix")
+                add(names[label], f"{REAL_OUTAGE_S:g} s outage end error (median)", g.error_m.median(), "m",
+                    "withheld GPS fix")
     return rows
 
 

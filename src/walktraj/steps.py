@@ -104,6 +104,21 @@ MIN_PROMINENCE_FRACTION = 0.25
 #: A bout's soft first step comes at most this many step periods before the next step.
 EDGE_GAP_PERIODS = 1.5
 
+#: Target of our detector on real logs with ground truth (foot-pad steps, or a count stated by the
+#: log's author): the count within this (%) of the truth on every such log (the chapter-4 issue).
+#: The synthetic suite's target is a separate one, ``accuracy.TARGETS["step count error"]``.
+STEP_COUNT_TARGET_PCT = 2.0
+#: Target for dead reckoning around the stated closed loop (phyphox, 116 m): the gap between the
+#: track's first and last points at most this (% of the stated length), from the same issue.
+LOOP_CLOSURE_TARGET_PCT = 5.0
+#: A detection within this (s) of a reference step can be that step (:func:`match_steps`), in
+#: every chapter. Measured offsets (median per walk): our detector 0.12 to 0.15 s after the heel
+#: strike on the synthetic walks, 0.01 to 0.05 s before the foot-pad step on the Oxford logs; the
+#: thesis' roll peaks 0.03 to 0.06 s after it. 0.3 s leaves room for those and the scatter around
+#: them, and the one-to-one, nearest-first matching keeps a tolerance above half a step from
+#: pairing a step twice.
+STEP_MATCH_S = 0.3
+
 #: Weinberg constant K (m per (m/s^2)^(1/4)) used when a walk has no good GPS to calibrate it.
 #: It is the value :func:`calibrate_weinberg` fits on the thesis walk's GPS path length
 #: (``source="path"``; ``tests/test_steps.py`` checks that it still does, within 5%), so it is
@@ -726,6 +741,61 @@ def _calibrate_on_speed(walk: Walk, result: StepResult, max_acc_m: float) -> Ste
                          source="speed")
 
 
+def gps_displacement_over_speed(walk: Walk, windows_s=(10.0, 30.0, 60.0),
+                                max_acc_m: float = GOOD_GPS_ACC_M) -> dict[float, float]:
+    """How far the GPS fixes move, against how far the GPS speed says the walker went.
+
+    The two GPS measurements of distance should agree: the fixes' positions and the receiver's
+    speed (``locationSpeed``, a Doppler measurement). From every good fix (finite position and
+    speed, stated horizontal accuracy at most ``max_acc_m``) to the first good fix at least ``W``
+    seconds later, with no gap over :data:`MAX_SPEED_GAP_S` between them, the straight-line
+    distance (displacement) is summed, and so is the speed integrated over the same fixes
+    (trapezoids). A straight line is never longer than the path walked between its ends, so a
+    ratio above 1 says the speed integrates to less than the positions move: one of the two is
+    off (the position error's own share is small over windows shorter than its correlation time).
+    Over longer windows turns shorten the displacement, so the ratio falls with ``W``.
+
+    Parameters
+    ----------
+    walk : Walk
+    windows_s : sequence of float
+        Window lengths ``W`` (s).
+    max_acc_m : float
+        Largest stated horizontal accuracy (m) of a fix used.
+
+    Returns
+    -------
+    dict of float to float
+        ``W`` -> summed displacement / summed integrated speed; NaN when no window fits (or the
+        walk has no GPS speed).
+    """
+    g = walk.gps
+    out = {float(w): float("nan") for w in windows_s}
+    if g is None or len(g) < 3:
+        return out
+    spd, acc = np.asarray(g.speed_mps, dtype=float), np.asarray(g.h_acc_m, dtype=float)
+    ok = (np.isfinite(g.lat) & np.isfinite(g.lon) & np.isfinite(spd) & (spd >= 0)
+          & np.isfinite(acc) & (acc <= max_acc_m))
+    if ok.sum() < 3:
+        return out
+    t, v = np.asarray(g.t, dtype=float)[ok], spd[ok]
+    e, n = LocalPlane(float(g.lat[ok][0]), float(g.lon[ok][0])).to_enu(g.lat[ok], g.lon[ok])
+    runs = np.split(np.arange(len(t)), np.flatnonzero(np.diff(t) > MAX_SPEED_GAP_S) + 1)
+    for w in out:
+        disp = along = 0.0
+        for idx in runs:  # a few runs of fixes per walk
+            tt = t[idx]
+            cum = np.concatenate([[0.0], np.cumsum(0.5 * (v[idx][1:] + v[idx][:-1]) * np.diff(tt))])
+            j = np.searchsorted(tt, tt + w - 1e-6)  # the first fix at least w after each one
+            i = np.flatnonzero(j < len(tt))
+            j = j[i]
+            disp += float(np.sum(np.hypot(e[idx][j] - e[idx][i], n[idx][j] - n[idx][i])))
+            along += float(np.sum(cum[j] - cum[i]))
+        if along > 0:
+            out[w] = disp / along
+    return out
+
+
 STEP_MODELS = ("thesis-program", "thesis-text", "fixed", "weinberg", "gps")
 
 
@@ -856,7 +926,7 @@ def count_in(result: StepResult, window_s: tuple[float, float] | None) -> int:
     return int(np.sum((result.times_s > window_s[0]) & (result.times_s <= window_s[1])))
 
 
-def match_steps(times_s: np.ndarray, truth_s: np.ndarray, tol_s: float = 0.25) -> tuple[int, int, int, np.ndarray]:
+def match_steps(times_s: np.ndarray, truth_s: np.ndarray, tol_s: float = STEP_MATCH_S) -> tuple[int, int, int, np.ndarray]:
     """One-to-one matching of detected to reference step times, nearest first.
 
     Parameters
@@ -864,7 +934,7 @@ def match_steps(times_s: np.ndarray, truth_s: np.ndarray, tol_s: float = 0.25) -
     times_s, truth_s : ndarray
         Detected and reference step times (s).
     tol_s : float
-        Largest time difference (s) of a match (half a step at 2 Hz).
+        Largest time difference (s) of a match (default :data:`STEP_MATCH_S`).
 
     Returns
     -------

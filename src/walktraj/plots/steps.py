@@ -123,7 +123,8 @@ def tracks_figure(tracks: Sequence[Track], title: str, arrows: Track | None = No
     return fig
 
 
-def errors_figure(table, title: str, size_in: tuple[float, float] = (8.0, 3.4)) -> Figure:
+def errors_figure(table, title: str, target_pct: float | None = None,
+                  size_in: tuple[float, float] = (8.0, 3.4)) -> Figure:
     """Bar chart of step-count errors (%) per walk and method.
 
     Parameters
@@ -131,6 +132,10 @@ def errors_figure(table, title: str, size_in: tuple[float, float] = (8.0, 3.4)) 
     table : pandas.DataFrame
         Index = walk id; columns = methods; values = error in percent (NaN = no reference).
     title : str
+        Should say what the dotted lines are when ``target_pct`` is given.
+    target_pct : float, optional
+        A target (%), drawn as dotted lines at plus and minus it (e.g.
+        :data:`walktraj.steps.STEP_COUNT_TARGET_PCT`).
     size_in : (float, float)
     """
     fig, ax = plt.subplots(figsize=size_in)
@@ -140,8 +145,9 @@ def errors_figure(table, title: str, size_in: tuple[float, float] = (8.0, 3.4)) 
     for i, c in enumerate(table.columns):
         ax.bar(x + (i - (n - 1) / 2) * w, table[c].to_numpy(dtype=float), w, label=str(c))
     ax.axhline(0, color="k", lw=0.8)
-    for s in (-2, 2):
-        ax.axhline(s, color="grey", lw=0.6, ls=":")
+    if target_pct is not None:
+        for s in (-target_pct, target_pct):
+            ax.axhline(s, color="grey", lw=0.6, ls=":")
     ax.set_xticks(x, [str(i) for i in table.index], rotation=20, ha="right", fontsize="small")
     ax.set_ylabel("count error (%)")
     ax.set_title(title, fontsize="medium")

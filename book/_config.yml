@@ -23,10 +23,19 @@ sphinx:
     nb_execution_raise_on_error: true
     suppress_warnings: ["mystnb.unknown_mime_type"]
     bibtex_reference_style: author_year
+    # No "Fig. N" numbers: Sphinx numbers only captioned figures, and the book's captioned ones are
+    # tables ({glue:figure}), while its plots have no caption; the captions stay, unnumbered, and
+    # carry the thesis' own numbers where they reproduce one (e.g. Table 4.4.1.1). See `latex:` below.
+    numfig: false
     html_show_copyright: false
 
 bibtex_bibfiles:
   - book/references.bib
+
+# The book is built as HTML only. sphinx-jupyterbook-latex (for PDF builds) sets numfig to true on
+# every build, whatever the builder, which would undo `numfig: false` above.
+latex:
+  use_jupyterbook_latex: false
 
 parse:
   myst_enable_extensions:

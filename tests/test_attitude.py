@@ -284,3 +284,71 @@ def test_integration_drifts_a_bias_left_in_drifts_all_alike(tmp_path):
     left = tr.gyro_bias_rads.mean(axis=0) - np.array([0.0, 0.0, 0.01])
     d = A.integration_drifts(w, left, tr.t, tr.phone_heading_deg)
     assert all(abs(v + np.degrees(0.01)) < 0.04 for v in d.values()), d
+
+
+def _sensorlogger_attitude_zip(path, flip_gyro=False):
+    """A Sensor Logger-style zip (Orientation, Gravity, Gyroscope CSVs) of a phone turning at a known
+    body rate: the quaternion integrates the rate, gravity is minus the up direction (iOS sign)."""
+    import zipfile
+
+    import pandas as pd
+    from scipy.spatial.transform import Rotation
+
+    fs, n = 100.0, 2000
+    t = np.arange(n) / fs
+    w = np.column_stack([np.sin(t), 0.5 * np.cos(2 * t), 0.3 + 0.2 * np.sin(0.7 * t)])  # body rate (rad/s)
+    r = [Rotation.from_euler("x", 20, degrees=True)]
+    for k in range(n - 1):  # the rate at the midpoint, so each step's rotation is the gyro's
+        r.append(r[-1] * Rotation.from_rotvec(0.5 * (w[k] + w[k + 1]) / fs))
+    r = Rotation.concatenate(r)
+    roll, pitch, yaw = A.euler_zxy_from_matrix(r.as_matrix())
+    q = r.as_quat()  # x, y, z, w
+    up = r.inv().apply([0.0, 0.0, 1.0])
+    ns = (1_745_877_875_000_000_000 + np.round(t * 1e9)).astype(np.int64)
+    csv = {"Orientation.csv": pd.DataFrame({"time": ns, "seconds_elapsed": t, "yaw": np.radians(yaw), "qx": q[:, 0],
+                                            "qz": q[:, 2], "roll": np.radians(roll), "qw": q[:, 3], "qy": q[:, 1],
+                                            "pitch": np.radians(pitch)}),
+           "Gravity.csv": pd.DataFrame({"time": ns, "seconds_elapsed": t, "z": -G0 * up[:, 2], "y": -G0 * up[:, 1],
+                                        "x": -G0 * up[:, 0]}),
+           "Gyroscope.csv": pd.DataFrame({"time": ns, "seconds_elapsed": t, "z": w[:, 2], "y": w[:, 1],
+                                          "x": (-1 if flip_gyro else 1) * w[:, 0]})}
+    with zipfile.ZipFile(path, "w") as z:
+        for name, df in csv.items():
+            z.writestr(f"rec/{name}", df.to_csv(index=False))
+    return path
+
+
+def test_sensorlogger_attitude_check_on_a_consistent_export(tmp_path):
+    c = A.sensorlogger_attitude_check(_sensorlogger_attitude_zip(tmp_path / "ok.zip"))
+    assert c["n"] == 2000
+    assert max(c["euler_vs_quaternion_deg"], c["quaternion_vs_gravity_deg"], c["euler_vs_gravity_deg"]) < 1e-4  # arccos floor
+    assert c["rate_diff_median_rad_s"] < 1e-4 and c["rate_corr_min"] > 0.99999
+
+
+def test_sensorlogger_attitude_check_sees_a_gyro_axis_of_the_wrong_sign(tmp_path):
+    c = A.sensorlogger_attitude_check(_sensorlogger_attitude_zip(tmp_path / "bad.zip", flip_gyro=True))
+    assert c["rate_corr_min"] < -0.99 and c["rate_diff_median_rad_s"] > 0.1
+
+
+def test_sensorlogger_attitude_check_on_the_iphone13_log():
+    # the book's chapter 2 reads these: the phone's attitude is self-consistent and follows its gyro
+    from walktraj import datasets
+
+    c = A.sensorlogger_attitude_check(datasets.path("sensorlogger-iphone13"))
+    assert max(c["euler_vs_quaternion_deg"], c["quaternion_vs_gravity_deg"], c["euler_vs_gravity_deg"]) < 0.01
+    assert c["rate_corr_min"] > 0.99 and c["rate_diff_median_rad_s"] < 0.05 * c["gyro_median_rad_s"]
+
+
+def test_low_passed_accel_attitude_removes_the_steps_and_keeps_the_tilt():
+    fs = 50.0
+    t = np.arange(0, 40, 1 / fs)
+    still = specific_force(0, 20, -10)
+    bounce = 2.0 * np.sin(2 * np.pi * 2.0 * t)[:, None] * np.array([0.3, 0.5, 0.8])  # steps at 2 Hz
+    w = Walk("synthetic", Metadata(format="synthetic"), Accelerometer(t, still + bounce))
+    raw, slow = A.accel_attitude(w), A.accel_attitude(w, lowpass_hz=0.5)
+    k = slice(200, -200)
+    assert np.allclose(slow.pitch_deg[k], 20, atol=0.05) and np.allclose(slow.roll_deg[k], -10, atol=0.05)
+    assert np.ptp(raw.pitch_deg[k]) > 3
+    assert "low-passed" in slow.source
+    c = A.compare_tilt(raw, slow)
+    assert c["tilt_angle_p95_deg"] >= c["tilt_angle_median_deg"] > 0

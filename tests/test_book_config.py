@@ -82,3 +82,15 @@ def test_run_py_rebuilds_every_page(monkeypatch, tmp_path):
     run_py.build_book()
     (cmd,) = [c for c in calls if "build" in c]
     assert "--all" in cmd and {"-W", "-n", "--keep-going"} <= set(cmd)
+
+
+def test_tables_are_not_captioned_as_figures():
+    """The captioned {glue:figure} blocks are tables and the plots have no caption, so Sphinx's
+    "Fig. N" numbers would number only the tables: numbering is off. sphinx-jupyterbook-latex forces
+    numfig on at every build, so it must stay off too (the book builds HTML only)."""
+    from jupyter_book.config import get_final_config
+
+    config, _ = get_final_config(user_yaml=ROOT / "book" / "_config.yml", cli_config={"latex_individualpages": False},
+                                 sourcedir=ROOT)
+    assert config["numfig"] is False
+    assert "sphinx_jupyterbook_latex" not in config["extensions"]

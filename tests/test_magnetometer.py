@@ -7,7 +7,7 @@ from scipy.spatial.transform import Rotation
 
 from walktraj import magnetometer as mg
 from walktraj.angles import angdiff
-from walktraj.walk import GPS, Accelerometer, Magnetometer, Metadata, Walk
+from walktraj.walk import GPS, Accelerometer, Magnetometer, Metadata, PhoneHeading, Walk
 
 RNG = np.random.default_rng(20150521)
 
@@ -544,3 +544,55 @@ def test_choose_calibration_with_the_up_vectors_given_is_the_same_choice():
     given, own = mg.choose_calibration(walk, None, model, up), mg.choose_calibration(walk, None, model)
     assert given.kind == own.kind == "2-D" and given.reason == own.reason
     assert np.array_equal(given.fit.center, own.fit.center)
+
+
+# --- chapter 3's measurements: target, low-pass gain, carriage, the platform's field ------------
+
+
+def test_heading_target_is_met_on_the_thesis_walk(thesis):
+    # the chapter-3 issue's target: median within HEADING_TARGET_MEDIAN_DEG of the phone, nothing fitted
+    walk, cal = thesis
+    ours = mg.compass_heading(walk, cal).compare(walk.heading)
+    assert ours["median_abs_diff_deg"] <= mg.HEADING_TARGET_MEDIAN_DEG
+
+
+def test_gravity_gain_is_half_at_the_cutoff_and_falls_above():
+    fs = 50.0
+    assert mg.gravity_gain(mg.GRAVITY_CUTOFF_HZ, fs) == pytest.approx(0.5, abs=1e-6)
+    g = mg.gravity_gain(np.array([0.0, 1.0, 2.0]), fs)
+    assert g[0] == pytest.approx(1.0) and g[0] > g[1] > g[2]
+    # the gain the tilt applies is the one gravity_up's filter has: a sine at 2 Hz through it
+    t = np.arange(0, 60, 1 / fs)
+    acc = np.column_stack([0.5 * np.sin(2 * np.pi * 2.0 * t), np.zeros_like(t), np.full_like(t, 9.8)])
+    up = mg.gravity_up(t, acc, t, cutoff_hz=1.5)
+    amp = np.std(up[500:-500, 0] * 9.8) * np.sqrt(2)
+    assert amp / 0.5 == pytest.approx(mg.gravity_gain(2.0, fs, 1.5), rel=0.02)
+
+
+def test_top_below_horizon_for_flat_and_top_down_phones():
+    up = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [0.0, 2.0, 0.0], [0.0, -1.0, 1.0]])
+    assert np.allclose(mg.top_below_horizon_deg(up), [0.0, 90.0, -90.0, 45.0])
+
+
+def test_platform_field_through_our_formula_matches_a_level_phone_heading():
+    # level phone: the tilt-compensated heading of the field is the log's (level) heading
+    heads = np.concatenate([np.full(400, 40.0), np.full(400, 220.0)])
+    walk, _ = synthetic_walk(heads, tilt_deg=0.0)
+    walk.heading = PhoneHeading(walk.mag.t, np.full(len(heads), np.nan), mg.heading_from_field(walk.mag.xyz),
+                                np.full(len(heads), np.nan))
+    r = mg.platform_field_vs_log_heading(walk, walk.mag.t, walk.mag.xyz)
+    assert r["n"] == len(heads) and r["median_abs_diff_deg"] < 1.0
+
+
+def test_difference_table_says_what_the_thesis_calibration_was_fitted_on():
+    from walktraj.plots import magnetometer as plots
+
+    heads = np.mod(np.linspace(0, 720, 1500), 360)
+    walk, _ = synthetic_walk(heads)
+    walk.heading = PhoneHeading(walk.mag.t, np.full(len(heads), np.nan), heads, np.full(len(heads), np.nan))
+    rows = mg.heading_differences(walk, None, "w")
+    thesis = next(r for r in rows if r["method"] == "thesis")
+    assert thesis["calibration"] == "3-D" and "no coverage check" in thesis["fitted_on"]
+    table = plots.difference_table(rows)
+    assert table.loc[("w", mg.METHODS["thesis"]), "fitted on"] == "the walk, no coverage check"
+    assert "fitted on" in plots.difference_table([]).columns

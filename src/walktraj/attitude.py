@@ -466,7 +466,8 @@ def ahrs(walk, gain: float = 0.5, bias_rad_s=None, acceleration_rejection_deg: f
     two streams have their own timestamps; each update uses the real interval to the previous
     accelerometer sample. Acceleration rejection is off by default: walking in the hand keeps the
     accelerometer's direction more than 10 degrees off gravity much of the time, and with rejection
-    on, the filter coasts on the (biased) gyro and drifts (measured on the thesis walk).
+    on, the filter coasts on the (biased) gyro: on the thesis walk its tilt then strays further
+    from the accelerometer's slow gravity direction (chapter 2 measures it).
 
     The update is a Python loop over samples calling imufusion's C code (a recursive filter numpy
     cannot express), one update per accelerometer sample (17 Hz for the 2015 logs, 100 Hz for the
@@ -522,11 +523,30 @@ def ahrs(walk, gain: float = 0.5, bias_rad_s=None, acceleration_rejection_deg: f
                                    "gyro interpolated to accel times, no magnetometer")
 
 
-def accel_attitude(walk) -> AttitudeEstimate:
-    """Roll and pitch from the accelerometer alone (CoreMotion definitions), yaw NaN."""
-    roll, pitch = coremotion_tilt(walk.accel.xyz)
-    return AttitudeEstimate(walk.accel.t, roll, pitch, np.full(len(roll), np.nan),
-                            source="accelerometer only (gravity direction)")
+def accel_attitude(walk, lowpass_hz: float | None = None) -> AttitudeEstimate:
+    """Roll and pitch from the accelerometer alone (CoreMotion definitions), yaw NaN.
+
+    Parameters
+    ----------
+    walk : Walk
+        Needs ``accel`` (m/s^2, specific force).
+    lowpass_hz : float, optional
+        When given, the specific force is first low-passed at zero phase at this cut-off (Hz,
+        :func:`walktraj.filters.zero_phase_lowpass`, samples taken as evenly spaced at the median
+        rate): the slow direction of gravity, with the steps' accelerations removed.
+    """
+    xyz = np.asarray(walk.accel.xyz, dtype=float)
+    source = "accelerometer only (gravity direction)"
+    if lowpass_hz is not None:
+        from walktraj.filters import zero_phase_lowpass
+
+        ok = finite_rows(xyz)
+        xyz = xyz.copy()
+        xyz[ok] = zero_phase_lowpass(xyz[ok], float(walk.accel.rate_hz), lowpass_hz)
+        xyz[~ok] = np.nan
+        source = f"accelerometer low-passed at {lowpass_hz:g} Hz (slow gravity direction)"
+    roll, pitch = coremotion_tilt(xyz)
+    return AttitudeEstimate(walk.accel.t, roll, pitch, np.full(len(roll), np.nan), source=source)
 
 
 def phone_attitude(walk) -> AttitudeEstimate | None:
@@ -546,6 +566,72 @@ def phone_attitude(walk) -> AttitudeEstimate | None:
                             source=f"phone's own attitude: {a.source}")
 
 
+def sensorlogger_attitude_check(path) -> dict:
+    """Is a Sensor Logger (iOS) export's own attitude self-consistent, and does it follow its gyro?
+
+    Three "up" directions of the phone, in the device frame, from one export: from
+    Orientation.csv's roll and pitch (:func:`up_vector`), from its quaternion (the device-to-world
+    rotation applied backwards to the world's up), and from Gravity.csv (minus the gravity vector:
+    iOS reads gravity as -z face up). Then the body rotation rate implied by successive
+    quaternions, against Gyroscope.csv at the same instants. All CSVs share the ``time`` clock (ns).
+
+    Parameters
+    ----------
+    path : path-like
+        The Sensor Logger zip.
+
+    Returns
+    -------
+    dict
+        ``euler_vs_quaternion_deg``, ``quaternion_vs_gravity_deg``, ``euler_vs_gravity_deg``: the
+        largest angle (degrees) between each pair of up directions; ``rate_diff_median_rad_s``: median
+        length of (quaternion rate - gyro), rad/s; ``gyro_median_rad_s``: median length of the gyro
+        rate, rad/s, for scale; ``rate_corr_min``: the smallest per-axis correlation of the two
+        rates; ``n``: the orientation samples used.
+    """
+    import io
+    import zipfile
+
+    import pandas as pd
+    from scipy.spatial.transform import Rotation
+
+    def table(z, name):
+        n = next(n for n in z.namelist() if n.endswith("/" + name) or n == name)
+        return pd.read_csv(io.BytesIO(z.read(n)))
+
+    with zipfile.ZipFile(str(path)) as z:
+        o, g, w = table(z, "Orientation.csv"), table(z, "Gravity.csv"), table(z, "Gyroscope.csv")
+    # UNIX ns (~1.7e18) are not exact as float64: subtract the first time as integers first.
+    t0 = int(o["time"].iloc[0])
+    t_o, t_g, t_w = ((d["time"].to_numpy(np.int64) - t0) / 1e9 for d in (o, g, w))
+    ok = np.isfinite(o[["qx", "qy", "qz", "qw", "roll", "pitch"]].to_numpy(float)).all(axis=1)
+    o, t_o = o[ok], t_o[ok]
+    rot = Rotation.from_quat(o[["qx", "qy", "qz", "qw"]].to_numpy(float))  # scipy order: x, y, z, w
+    up_q = rot.inv().apply([0.0, 0.0, 1.0])
+    up_e = up_vector(np.degrees(o["roll"].to_numpy(float)), np.degrees(o["pitch"].to_numpy(float)))
+    gv = g[["x", "y", "z"]].to_numpy(float)
+    up_g = -np.column_stack([np.interp(t_o, t_g, gv[:, k]) for k in range(3)])
+
+    def largest_angle(a, b):
+        c = dot_rows(a, b) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+        return float(np.nanmax(np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))))
+
+    # Rotation between successive samples, in the body frame, over its interval: the body rate.
+    dt = np.diff(t_o)
+    step = dt > 0  # a repeated timestamp has no interval to divide by
+    rate = (rot[:-1].inv() * rot[1:]).as_rotvec()[step] / dt[step, None]
+    t_mid = (0.5 * (t_o[:-1] + t_o[1:]))[step]
+    wv = w[["x", "y", "z"]].to_numpy(float)
+    gyro = np.column_stack([np.interp(t_mid, t_w, wv[:, k]) for k in range(3)])
+    return {"n": int(len(t_o)),
+            "euler_vs_quaternion_deg": largest_angle(up_e, up_q),
+            "quaternion_vs_gravity_deg": largest_angle(up_q, up_g),
+            "euler_vs_gravity_deg": largest_angle(up_e, up_g),
+            "rate_diff_median_rad_s": float(np.median(np.linalg.norm(rate - gyro, axis=1))),
+            "gyro_median_rad_s": float(np.median(np.linalg.norm(gyro, axis=1))),
+            "rate_corr_min": float(min(np.corrcoef(rate[:, k], gyro[:, k])[0, 1] for k in range(3)))}
+
+
 def up_vector(roll_deg: np.ndarray, pitch_deg: np.ndarray) -> np.ndarray:
     """Unit "up" direction in the device frame (what a still accelerometer reads, / g) from CoreMotion
     roll and pitch (degrees): ``(-sin r cos p, sin p, cos p cos r)``, shape (n, 3)."""
@@ -557,7 +643,8 @@ def compare_tilt(est: AttitudeEstimate, ref: AttitudeEstimate) -> dict:
     """How far apart two tilt estimates are (degrees), at ``est.t`` (the reference interpolated).
 
     Returns RMS and median absolute differences of roll and pitch (``est - ref``, across the +-180
-    seam), and of the angle between the two "up" directions (:func:`up_vector`): the last is free
+    seam), and of the angle between the two "up" directions (:func:`up_vector`; also its 95th
+    percentile, ``tilt_angle_p95_deg``): the last is free
     of the Euler angles' singularity (roll is undefined at pitch +-90, e.g. a phone upright in a
     pocket), so it is the like-with-like figure.
     """
@@ -570,6 +657,7 @@ def compare_tilt(est: AttitudeEstimate, ref: AttitudeEstimate) -> dict:
     ang = ang[inside & np.isfinite(ang)]
     out["tilt_angle_rms_deg"] = float(np.sqrt(np.mean(ang ** 2))) if len(ang) else float("nan")
     out["tilt_angle_median_deg"] = float(np.median(ang)) if len(ang) else float("nan")
+    out["tilt_angle_p95_deg"] = float(np.percentile(ang, 95)) if len(ang) else float("nan")
     for name in ("roll", "pitch"):
         r = interp_angle(est.t, ref.t, getattr(ref, f"{name}_deg"))
         d = angdiff(getattr(est, f"{name}_deg"), r)

@@ -356,8 +356,10 @@ def welch_psd(x: np.ndarray, fs_hz: float, segment_s: float = 20.0):
 def step_band_cutoff(f_step_hz: float, harmonics: float = 2.0) -> float:
     """Cut-off (Hz) for the zero-phase low-pass: ``harmonics`` x the walk's step frequency.
 
-    The rule: keep the step fundamental and its first harmonic (which shapes each step's peak) and
-    remove what lies above. With the default 2 the step fundamental passes with gain > 0.99 for a
-    4th-order filtfilt Butterworth.
+    The rule: keep the step fundamental whole and remove what lies above its second harmonic
+    (twice the step frequency, which shapes each step's peak). The forward-backward run squares
+    the gain, so at the cut-off itself it is 0.5: with the default 2, a 4th-order filtfilt
+    Butterworth passes the fundamental with gain > 0.99 and the second harmonic at half its
+    amplitude.
     """
     return float(harmonics * f_step_hz)

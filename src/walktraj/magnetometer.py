@@ -41,6 +41,10 @@ THESIS_DECLINATION_DEG = 12.33
 #: The thesis program's "iPhone special offset" (degrees), subtracted from the heading.
 THESIS_IPHONE_OFFSET_DEG = 87.0
 
+#: Target of the chapter-3 issue: on the thesis walk, with no fitted constant, the median
+#: absolute difference (degrees) between our magnetic heading and the phone's own.
+HEADING_TARGET_MEDIAN_DEG = 2.0
+
 #: Coverage needed for a 3-D fit: smallest / largest standard deviation of the samples along
 #: their principal axes. A full sphere gives 1, a ring (phone held level and turned) about 0.
 MIN_SPREAD_RATIO_3D = 0.3
@@ -58,6 +62,9 @@ MIN_ATTITUDE_SPREAD_3D_DEG = 30.0
 MAX_ATTITUDE_SPREAD_2D_DEG = 30.0
 #: Gravity low-pass cut-off (Hz) for tilt: below the step frequency (~1.5-2.5 Hz).
 GRAVITY_CUTOFF_HZ = 0.5
+#: Order of one pass of the Butterworth filters that split the tilt at ``GRAVITY_CUTOFF_HZ``
+#: (run forward and backward, so the gain is squared: 0.5 at the cut-off).
+GRAVITY_FILTER_ORDER = 2
 #: Disturbance thresholds: field strength off the reference by more than this fraction, or
 #: inclination off by more than this many degrees (after a 1 s median).
 DISTURBANCE_FIELD_FRACTION = 0.15
@@ -607,7 +614,7 @@ def gravity_up(t_acc: np.ndarray, acc: np.ndarray, t_out: np.ndarray,
     t_acc, a = t_acc[ok], a[ok]
     fs = 1.0 / float(np.median(np.diff(t_acc)))
     if cutoff_hz < 0.45 * fs and len(a) > 30:
-        b, aa = signal.butter(2, cutoff_hz / (fs / 2))
+        b, aa = signal.butter(GRAVITY_FILTER_ORDER, cutoff_hz / (fs / 2))
         a = signal.filtfilt(b, aa, a, axis=0, padlen=min(3 * max(len(b), len(aa)) * 10, len(a) - 1))
     t_out = np.asarray(t_out, dtype=float)
     if t_out.shape == t_acc.shape and np.array_equal(t_out, t_acc):
@@ -615,6 +622,50 @@ def gravity_up(t_acc: np.ndarray, acc: np.ndarray, t_out: np.ndarray,
     else:
         up = np.column_stack([np.interp(t_out, t_acc, a[:, k]) for k in range(3)])
     return up / norm_rows(up, keepdims=True)
+
+
+def gravity_gain(f_hz, fs_hz: float, cutoff_hz: float = GRAVITY_CUTOFF_HZ):
+    """Gain of :func:`gravity_up`'s zero-phase low-pass at ``f_hz``: how much of a motion at that
+    frequency (e.g. the steps' accelerations) stays in the tilt.
+
+    Parameters
+    ----------
+    f_hz : float or array_like
+        Frequencies (Hz).
+    fs_hz : float
+        The accelerometer's sample rate (Hz).
+    cutoff_hz : float
+        Low-pass cut-off (Hz).
+
+    Returns
+    -------
+    float or ndarray
+        ``|H(f)|^2`` (forward-backward run), between 0 and 1; 0.5 at ``cutoff_hz``.
+    """
+    b, a = signal.butter(GRAVITY_FILTER_ORDER, cutoff_hz / (fs_hz / 2))
+    _, h = signal.freqz(b, a, worN=np.atleast_1d(np.asarray(f_hz, dtype=float)), fs=fs_hz)
+    g = np.abs(h) ** 2
+    return float(g[0]) if np.ndim(f_hz) == 0 else g
+
+
+def top_below_horizon_deg(up: np.ndarray) -> np.ndarray:
+    """Angle (degrees) of the phone's top (+y) below the horizontal, from up vectors in the device frame.
+
+    0 for a phone lying flat, +90 for a phone held upright with its top pointing down (as in a
+    trouser pocket), -90 for one held upright top up.
+
+    Parameters
+    ----------
+    up : ndarray, shape (n, 3)
+        Up direction in the device frame (any length), e.g. from :func:`tilt_up`.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Degrees, between -90 and 90.
+    """
+    u = np.asarray(up, dtype=float)
+    return np.degrees(np.arcsin(np.clip(-u[:, 1] / norm_rows(u), -1.0, 1.0)))
 
 
 def tilt_up(walk, t_out: np.ndarray, cutoff_hz: float = GRAVITY_CUTOFF_HZ) -> tuple[np.ndarray, str]:
@@ -658,7 +709,7 @@ def tilt_up(walk, t_out: np.ndarray, cutoff_hz: float = GRAVITY_CUTOFF_HZ) -> tu
         w = np.column_stack([np.interp(ta, g.t[gok], g.xyz[gok, k]) for k in range(3)])
         # Trapezoid rule: a rectangle sum lags half a sample (7 degrees of phase at 1.8 Hz, 50 Hz).
         theta = integrate.cumulative_trapezoid(w, ta, axis=0, initial=0.0)
-        b, aa = signal.butter(2, cutoff_hz / (fs / 2), "high")
+        b, aa = signal.butter(GRAVITY_FILTER_ORDER, cutoff_hz / (fs / 2), "high")
         theta = signal.filtfilt(b, aa, theta, axis=0, padlen=min(60, len(ta) - 1))
         low = low - cross_rows(theta, low)
         low /= norm_rows(low, keepdims=True)
@@ -1062,11 +1113,12 @@ def compass_heading(walk, calibration_walk=None, method: str = "default") -> Com
 
     if method == "thesis":
         src = calibration_walk if calibration_walk is not None else walk
-        label = "calibration log" if calibration_walk is not None else "walk itself (no calibration log given)"
+        label = ("calibration log" if calibration_walk is not None
+                 else "walk itself (no calibration log given), no coverage check")
         try:
             fit = fit_ellipsoid(src.mag.xyz, check=False)
-            cal = Calibration("3-D", label, f"the thesis' way: 3-D ellipsoid on the {label}, no coverage check "
-                              f"({fit.coverage.describe()}), soft iron scaled to the shortest radius", fit, None)
+            cal = Calibration("3-D", label, f"the thesis' way: 3-D ellipsoid on the {label.split(',')[0]}, no coverage "
+                              f"check ({fit.coverage.describe()}), soft iron scaled to the shortest radius", fit, None)
         except CalibrationError as e:
             cal = Calibration("none", "", f"the thesis' 3-D fit failed on the {label}: {e}")
         m = cal.apply(xyz)
@@ -1116,7 +1168,8 @@ METHODS = {"raw": "raw formula atan2(-mx, my)", "thesis": "thesis (eq. 4.3.2.2, 
 def heading_differences(walk, calibration_walk=None, walk_id: str = "") -> list[dict]:
     """Per method, the heading's differences from the phone's magnetic heading, one dict each.
 
-    Keys: ``walk``, ``method``, ``calibration``, ``reason``, ``declination_deg``,
+    Keys: ``walk``, ``method``, ``calibration``, ``fitted_on`` (what the calibration was fitted on:
+    "calibration log", "walk", the thesis' "walk itself ..., no coverage check", or ""), ``reason``, ``declination_deg``,
     ``median_abs_diff_deg``, ``p95_abs_diff_deg``, ``bias_deg`` (median signed difference),
     ``n_compared``, ``disturbed_fraction``. The differences are None when the log has no phone
     heading.
@@ -1127,7 +1180,7 @@ def heading_differences(walk, calibration_walk=None, walk_id: str = "") -> list[
         ch = compass_heading(walk, calibration_walk=calibration_walk, method=method)
         s = ch.summary(walk.heading)
         rows.append({"walk": walk_id or walk.source, "method": method, "calibration": s["calibration"],
-                     "reason": s["reason"], "declination_deg": s["declination_deg"],
+                     "fitted_on": ch.cal.source if ch.cal is not None else "", "reason": s["reason"], "declination_deg": s["declination_deg"],
                      "median_abs_diff_deg": s["median_abs_diff_deg"], "p95_abs_diff_deg": s["p95_abs_diff_deg"],
                      "bias_deg": s.get("bias_deg"), "n_compared": s.get("n_compared", 0),
                      "disturbed_fraction": s["disturbed_fraction"], "reference": ref})
@@ -1256,4 +1309,37 @@ def calibration_vs_platform(walk, ch: CompassHeading, t_platform: np.ndarray, xy
     up, _ = tilt_up(walk, t)
     d = np.abs(angdiff(ch.magnetic_deg[inside], heading_from_field(plat, up)))
     return {"n": int(inside.sum()), "median_abs_diff_deg": float(np.median(d)),
+            "p95_abs_diff_deg": float(np.percentile(d, 95))}
+
+
+def platform_field_vs_log_heading(walk, t_platform: np.ndarray, xyz_platform: np.ndarray) -> dict:
+    """The platform's own calibrated field through our tilt-compensated formula, against the log's heading.
+
+    No calibration of ours enters: what is left is how far the log's own heading stream is from a
+    tilt-compensated heading of the platform's field. For Sensor Logger, whose Compass.csv is the
+    level formula of that same field (:func:`sensorlogger_compass_check`), it is the tilt
+    compensation alone.
+
+    Parameters
+    ----------
+    walk : Walk
+        Needs ``heading`` (the log's magnetic heading) and ``accel`` (for :func:`tilt_up`).
+    t_platform : ndarray, shape (n,)
+        Times (s) of the platform's calibrated field.
+    xyz_platform : ndarray, shape (n, 3)
+        The platform's calibrated field (µT).
+
+    Returns
+    -------
+    dict with ``median_abs_diff_deg``, ``p95_abs_diff_deg`` (degrees) and ``n``.
+    """
+    ok = finite_rows(xyz_platform)
+    tp, xp = np.asarray(t_platform, dtype=float)[ok], np.asarray(xyz_platform, dtype=float)[ok]
+    h = walk.heading
+    keep = np.isfinite(h.magnetic_deg) & (h.t >= tp[0]) & (h.t <= tp[-1])
+    t = h.t[keep]
+    plat = np.column_stack([np.interp(t, tp, xp[:, k]) for k in range(3)])
+    up, _ = tilt_up(walk, t)
+    d = np.abs(angdiff(heading_from_field(plat, up), h.magnetic_deg[keep]))
+    return {"n": int(keep.sum()), "median_abs_diff_deg": float(np.median(d)),
             "p95_abs_diff_deg": float(np.percentile(d, 95))}

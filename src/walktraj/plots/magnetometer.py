@@ -129,21 +129,33 @@ def disturbance(ch, title: str) -> Figure:
     return fig
 
 
+def _fitted_on(source) -> str:
+    """Readable "fitted on" cell: the thesis fits the walk itself without checking its coverage."""
+    if not source:
+        return "–"
+    if str(source).startswith("walk itself"):
+        return "the walk, no coverage check"
+    return {"walk": "the walk (coverage checked)"}.get(source, str(source))
+
+
 def difference_table(rows: list[dict]) -> pd.DataFrame:
-    """Per walk and method: calibration, declination, median / 95th percentile |difference|."""
+    """Per walk and method: calibration (and what it was fitted on), declination, median / 95th
+    percentile |difference|."""
     from ..magnetometer import METHODS
 
     if not rows:  # no walk of the selection has a magnetometer: an empty table, same columns
-        rows = [{k: None for k in ("walk", "method", "calibration", "declination_deg", "median_abs_diff_deg",
-                                   "p95_abs_diff_deg", "bias_deg", "disturbed_fraction")}]
+        rows = [{k: None for k in ("walk", "method", "calibration", "fitted_on", "declination_deg",
+                                   "median_abs_diff_deg", "p95_abs_diff_deg", "bias_deg", "disturbed_fraction")}]
         return difference_table(rows).iloc[0:0]
     df = pd.DataFrame(rows)
     df["method"] = df["method"].map(METHODS)
-    df = df.rename(columns={"walk": "walk", "calibration": "calibration", "declination_deg": "declination (deg)",
+    df["fitted_on"] = df["fitted_on"].map(_fitted_on) if "fitted_on" in df else "–"
+    df = df.rename(columns={"walk": "walk", "calibration": "calibration", "fitted_on": "fitted on",
+                            "declination_deg": "declination (deg)",
                             "median_abs_diff_deg": "median |diff| (deg)", "p95_abs_diff_deg": "95th pct |diff| (deg)",
                             "bias_deg": "median diff (deg)", "disturbed_fraction": "disturbed (share)"})
-    cols = ["walk", "method", "calibration", "declination (deg)", "median |diff| (deg)", "95th pct |diff| (deg)",
-            "median diff (deg)", "disturbed (share)"]
+    cols = ["walk", "method", "calibration", "fitted on", "declination (deg)", "median |diff| (deg)",
+            "95th pct |diff| (deg)", "median diff (deg)", "disturbed (share)"]
     if "reference" in df:
         cols.append("reference")
     return df[cols].set_index(["walk", "method"]).round(2)

@@ -264,3 +264,332 @@ def test_batch_over_the_mirror_finishes_with_a_report(tmp_path, capsys):
             assert (Path(r["out_dir"]) / "summary.json").is_file()
             assert Path(r["out_dir"]).parent == (tmp_path / "out").resolve()
     assert "logs processed" in out
+
+
+# ---------------------------------------------------------------- robustness of the commands
+
+@pytest.fixture(scope="module")
+def sim(tmp_path_factory):
+    """A seeded 30 s synthetic SensorLog walk (with GPS) and its calibration logs, as files."""
+    from walktraj import simulate
+
+    d = tmp_path_factory.mktemp("sim")
+    cfg = simulate.suite(1, duration_s=30)[0]
+    log = simulate.write_sensorlog(simulate.simulate_walk(cfg), d / "walk.csv", truth=False)
+    cal = simulate.write_calibration_logs(cfg, d)
+    return {"log": log, "gyro": cal["gyro_calibration"], "compass": cal["compass_calibration"], "dir": d}
+
+
+def _head(src: Path, dst: Path, rows: int) -> Path:
+    """The header and the first ``rows`` data rows of a CSV."""
+    dst.write_text("".join(src.read_text().splitlines(keepends=True)[:rows + 1]))
+    return dst
+
+
+def _accel_only(tmp_path: Path) -> Path:
+    """A walktraj-csv log with an accelerometer and nothing else (no gyro, no magnetometer)."""
+    t = np.arange(200) / 50.0
+    rows = "\n".join(f"{x:.3f},0.1,0.2,9.8" for x in t)
+    (tmp_path / "acc").mkdir()
+    p = tmp_path / "acc" / "walk.csv"
+    p.write_text("time_s,ax,ay,az\n" + rows + "\n")
+    return p
+
+
+def _no_class_name(text: str) -> bool:
+    return not any(w in text for w in ("Traceback", "Error:", "IndexError", "ValueError", "Exception"))
+
+
+def test_track_on_a_too_short_log_says_it_is_too_short(sim, tmp_path, capsys):
+    p = _head(sim["log"], tmp_path / "n12.csv", 12)
+    assert main(["track", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert "too short: 12 accelerometer samples" in err and "at least" in err and _no_class_name(err)
+
+
+def test_process_on_a_too_short_log_fails_with_the_reason_and_leaves_no_folder(sim, tmp_path, capsys):
+    p = _head(sim["log"], tmp_path / "n12.csv", 12)
+    assert main(["process", str(p), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "too short" in err and _no_class_name(err)
+    assert not (tmp_path / "o").exists()
+
+
+def test_heading_on_a_log_with_few_magnetometer_samples_says_too_short(sim, tmp_path, capsys):
+    p = _head(sim["log"], tmp_path / "five.csv", 5)
+    assert main(["heading", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert "too short: 5 magnetometer samples" in err and "no magnetometer stream" not in err
+
+
+def test_a_failed_log_error_line_has_no_exception_class_name():
+    from walktraj.pipeline import _error_line
+
+    line = _error_line(ValueError("walk.csv: fewer than 10 finite accelerometer samples"), Path("walk.csv"))
+    assert line == "walk.csv: fewer than 10 finite accelerometer samples"
+
+
+def test_track_map_with_a_trim_longer_than_the_track_is_a_clear_error(sim, tmp_path, capsys):
+    assert main(["track", str(sim["log"]), "--trim-start", "1e9", "--map", str(tmp_path / "x.html")]) == 2
+    err = capsys.readouterr().err
+    assert "hide the whole track" in err and _no_class_name(err)
+    assert not (tmp_path / "x.html").exists()
+
+
+@pytest.fixture(scope="module")
+def overtrimmed(sim, tmp_path_factory):
+    """``process`` with a trim longer than the walk (the README's 200 m + 200 m on a short walk)."""
+    out = tmp_path_factory.mktemp("trim") / "o"
+    rc = main(["process", str(sim["log"]), "--out", str(out), "--no-figures", "--trim-start", "200",
+               "--trim-end", "200"])
+    return rc, out
+
+
+def test_process_with_a_trim_longer_than_the_track_succeeds_with_a_note(overtrimmed):
+    rc, out = overtrimmed
+    s = json.loads((out / "summary.json").read_text())
+    assert rc == 0 and s["track"]["shown_points"] == 0
+    assert "is at least the track's length" in s["track"]["trim_note"]
+    assert not (out / "map.html").exists() and any(n.startswith("map: the trim") for n in s["notes"])
+
+
+def test_geojson_of_a_layer_trimmed_to_nothing_has_no_empty_linestring(overtrimmed):
+    _, out = overtrimmed
+    doc = json.loads((out / "track.geojson").read_text())
+    assert doc["features"] and all(f["geometry"] is None for f in doc["features"])
+
+
+def test_process_out_on_a_file_is_an_error_about_the_folder_not_the_log(sim, tmp_path, capsys):
+    f = tmp_path / "afile"
+    f.touch()
+    assert main(["process", str(sim["log"]), "--out", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert f"output folder {f}: a file of that name exists" in err
+    assert str(sim["log"]) not in err and _no_class_name(err)
+
+
+def test_batch_out_on_a_file_is_a_usage_error(sim, tmp_path, capsys):
+    f = tmp_path / "afile"
+    f.touch()
+    assert main(["batch", str(sim["dir"]), "--out", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "a file of that name exists" in err and _no_class_name(err)
+
+
+def test_a_closed_pipe_ends_the_command_quietly(sim):
+    import subprocess
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-m", "walktraj", "track", str(sim["log"]), "--json"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()  # the reader is gone before anything is written, as `| head -c 0`
+    err = p.stderr.read().decode()
+    assert p.wait() == 141 and "Traceback" not in err and "BrokenPipe" not in err
+
+
+@pytest.fixture(scope="module")
+def thesis_track():
+    from walktraj import fusion, load
+
+    return fusion.run_track(load(THESIS_LOG), "thesis")
+
+
+def test_thesis_method_reports_the_thesis_detectors_steps(thesis_track):
+    from walktraj import load, steps
+
+    d = thesis_track.details
+    assert d["steps"] == steps.detect_steps(load(THESIS_LOG), "thesis").count and d["steps_method"] == "thesis"
+
+
+def test_thesis_method_reports_the_heading_it_started_from(thesis_track):
+    from walktraj import load
+
+    hd = load(THESIS_LOG).heading
+    first = hd.true_deg[np.flatnonzero(np.isfinite(hd.true_deg))[0]]
+    d = thesis_track.details
+    assert d["initial_heading_source"] == "phone's first true heading" and np.isclose(d["initial_heading_deg"], first)
+
+
+def test_methods_without_an_ekf_do_not_say_the_ekf_estimates_the_bias(thesis_track):
+    # The thesis walk has no still period and no calibration log is given: the bias is zero.
+    d = thesis_track.details
+    assert d["gyro_bias_source"] == "none found: zero"
+    assert not any("EKF" in n for n in d["thesis_notes"] + d["notes"])
+
+
+def test_ekf_method_says_it_estimates_what_remains_of_the_bias(sim, capsys):
+    assert main(["track", str(sim["log"]), "--method", "ekf"]) == 0
+    assert "(the EKF estimates what remains)" in capsys.readouterr().out
+
+
+@pytest.fixture(scope="module")
+def repaired(sim, tmp_path_factory):
+    """The synthetic walk with one data row written twice (one duplicate-timestamp repair)."""
+    lines = sim["log"].read_text().splitlines(keepends=True)
+    p = tmp_path_factory.mktemp("rep") / "dup.csv"
+    p.write_text("".join(lines[:101] + [lines[100]] + lines[101:]))
+    return p
+
+
+@pytest.mark.parametrize("command", [["steps"], ["track"], ["process", "--no-figures"]])
+def test_commands_that_use_a_log_print_its_repairs(repaired, tmp_path, command, capsys):
+    extra = ["--out", str(tmp_path / "o")] if command[0] == "process" else []
+    assert main([command[0], str(repaired), *command[1:], *extra]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if "repairs:" in x)
+    assert "accel: duplicate-timestamp x1" in line
+
+
+def test_steps_json_lists_the_repairs(repaired, capsys):
+    assert main(["steps", str(repaired), "--json"]) == 0
+    assert [r["kind"] for r in json.loads(capsys.readouterr().out)["repairs"]] == ["duplicate-timestamp"] * 2
+
+
+def test_gyro_calibration_without_a_gyro_is_refused(sim, tmp_path, capsys):
+    cal = _accel_only(tmp_path)
+    assert main(["process", str(sim["log"]), "--out", str(tmp_path / "o"), "--gyro-calibration", str(cal)]) == 2
+    assert "the gyro calibration log has no gyroscope stream" in capsys.readouterr().err
+
+
+def test_compass_calibration_without_a_magnetometer_is_refused_by_track(sim, tmp_path, capsys):
+    cal = _accel_only(tmp_path)
+    assert main(["track", str(sim["log"]), "--compass-calibration", str(cal)]) == 2
+    assert "the compass calibration log has no magnetometer stream" in capsys.readouterr().err
+
+
+def test_a_walk_given_as_the_still_gyro_log_is_refused(sim, tmp_path, capsys):
+    assert main(["process", str(sim["log"]), "--out", str(tmp_path / "o"), "--gyro-calibration", str(sim["log"])]) == 2
+    err = capsys.readouterr().err
+    assert "not a log of the phone lying still" in err and "rad/s" in err
+
+
+def test_a_still_gyro_log_passes_the_stillness_check(sim):
+    from walktraj import load
+    from walktraj.calibration import GYRO_STILL_MAX_SD_RAD_S, check_calibration
+
+    c = check_calibration(load(sim["gyro"]), "gyro_calibration", sim["gyro"])
+    assert c.gyro_sd_rad_s < GYRO_STILL_MAX_SD_RAD_S / 3
+
+
+def test_summary_records_the_calibration_logs_given(sim, tmp_path):
+    out = tmp_path / "o"
+    assert main(["process", str(sim["log"]), "--out", str(out), "--no-figures",
+                 "--gyro-calibration", str(sim["gyro"]), "--compass-calibration", str(sim["compass"])]) == 0
+    c = json.loads((out / "summary.json").read_text())["calibration"]
+    assert c["gyro"]["path"] == str(sim["gyro"]) and c["compass"]["path"] == str(sim["compass"])
+    assert c["gyro"]["gyro_sd_rad_s"] < 0.05
+
+
+def test_add_refuses_a_gyro_calibration_without_a_gyro(sim, manifest_dir, tmp_path, capsys):
+    cal = _accel_only(tmp_path)
+    assert main(["add", str(sim["log"]), "--id", "mine", "--gyro-calibration", str(cal)]) == 2
+    assert "no gyroscope stream" in capsys.readouterr().err
+    assert not (manifest_dir / "local.toml").exists()
+
+
+def test_track_json_with_a_trim_does_not_give_the_hidden_start(sim, capsys):
+    from walktraj import load
+
+    assert main(["track", str(sim["log"]), "--trim-start", "20", "--trim-end", "10", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    g = load(sim["log"]).gps
+    assert np.allclose(d["origin"], d["track"][0][1:], rtol=0, atol=1e-7)  # the first point shown
+    e, n = LocalPlane(g.lat[0], g.lon[0]).to_enu(*d["origin"])
+    assert np.hypot(e, n) > 5.0  # metres from the first fix, on the hidden 20 m
+
+
+def test_process_track_figure_is_measured_from_the_first_point_shown(sim, tmp_path, monkeypatch):
+    from walktraj.plots import fusion as p_fusion
+
+    seen = {}
+    real = p_fusion.paths
+
+    def spy(tracks, title, gps=None):
+        seen.update(tracks=tracks, gps=gps)
+        return real(tracks, title, gps=gps)
+
+    monkeypatch.setattr(p_fusion, "paths", spy)
+    res = process_log(sim["log"], ProcessOptions(out_dir=tmp_path / "o", walk_id="w", trim_start_m=20.0))
+    assert res.ok, res.error
+    (e, n), = seen["tracks"].values()
+    assert (e[0], n[0]) == (0.0, 0.0)
+    # The GPS fixes are on the same axes: the first one shown is near the first track point shown.
+    assert np.hypot(*(np.asarray(seen["gps"])[:, 0])) < 20.0
+
+
+def test_process_removes_the_outputs_of_an_earlier_run_it_does_not_rewrite(sim, tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["process", str(sim["log"]), "--out", str(out)]) == 0
+    (out / "mine.txt").write_text("not ours")
+    capsys.readouterr()
+    assert main(["process", str(MIRROR / "thesis-2015" / "SensorSendFile_SampleDataQt.txt"), "--out", str(out)]) == 0
+    said = capsys.readouterr().out
+    for name in ("map.html", "track.geojson", "track.gpx", "figures/04_steps.png"):
+        assert not (out / name).exists() and name in said
+    assert (out / "mine.txt").read_text() == "not ours"
+
+
+def test_every_figure_the_pipeline_writes_is_one_it_knows_to_remove(thesis_run):
+    from walktraj.pipeline import FIGURE_FILES
+
+    assert {p.name for p in (thesis_run / "figures").glob("*.png")} <= set(FIGURE_FILES)
+
+
+def test_process_of_a_walk_without_steps_prints_no_nan_and_no_contradiction(tmp_path, capsys):
+    log = MIRROR / "thesis-2015" / "SensorSendFile_SampleDataQt.txt"
+    assert main(["process", str(log), "--out", str(tmp_path / "o"), "--no-figures"]) == 0
+    out = capsys.readouterr().out
+    assert "nan" not in out and "steps: 0 (default)\n" in out and "shown 0" not in out
+    assert "on a local east/north frame" in out
+
+
+def test_a_negative_gps_outage_gets_its_own_explanation(sim, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["track", str(sim["log"]), "--gps-outage", "-10:5"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "need 0 <= START_S < END_S" in err and "expected at least one" not in err
+
+
+def test_a_gps_outage_after_the_end_of_the_log_is_refused(sim, capsys):
+    assert main(["track", str(sim["log"]), "--gps-outage", "500:600"]) == 2
+    assert "starts after the end of" in capsys.readouterr().err
+
+
+def test_method_default_means_the_ekf_in_track_and_process(sim, capsys):
+    assert main(["track", str(sim["log"]), "--method", "default", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["method"] == "ekf"
+
+
+def test_version_option_prints_the_version(capsys):
+    from walktraj import __version__
+
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out.strip() == f"walktraj {__version__}"
+
+
+def test_add_replace_of_an_id_not_there_is_refused(sim, manifest_dir, capsys):
+    assert main(["add", str(sim["log"]), "--id", "mine", "--replace"]) == 2
+    assert "no local walk 'mine' to replace" in capsys.readouterr().err
+
+
+def test_remove_takes_a_local_walk_out_of_the_manifest(sim, manifest_dir):
+    assert main(["add", str(sim["log"]), "--id", "mine"]) == 0
+    assert main(["remove", "mine"]) == 0
+    assert "mine" not in datasets.walk_ids() and sim["log"].is_file()
+
+
+def test_remove_refuses_a_walk_of_the_book(manifest_dir, capsys):
+    assert main(["remove", "thesis-2015"]) == 2
+    assert "one of the book's own walks" in capsys.readouterr().err
+
+
+def test_fetch_goes_on_after_a_walk_whose_local_file_is_gone(sim, manifest_dir, tmp_path, capsys):
+    gone = tmp_path / "gone.csv"
+    gone.write_bytes(sim["log"].read_bytes())
+    assert main(["add", str(gone), "--id", "mine"]) == 0
+    gone.unlink()
+    capsys.readouterr()
+    assert main(["fetch"]) == 1
+    cap = capsys.readouterr()
+    assert "mine: error:" in cap.err and "does not exist" in cap.err
+    assert cap.out.count("log=") == len(datasets.walk_ids()) - 1

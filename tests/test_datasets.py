@@ -187,3 +187,56 @@ def test_select_list_of_ids():
 def test_select_unknown_id_names_it():
     with pytest.raises(DataError, match="no walk 'no-such-walk'"):
         datasets.select("no-such-walk")
+
+
+# --- a damaged local manifest -----------------------------------------------------------------
+
+def test_damaged_local_manifest_names_its_line_and_column(demo):
+    d = Path(os.environ[datasets.MANIFEST_ENV])
+    (d / "local.toml").write_text('[[walk]]\nid = "mine"\nthis is = = broken\n')
+    with pytest.raises(DataError, match=r"local\.toml, line 3, column 6: not valid TOML: Expected '='"):
+        datasets.walks()
+
+
+def test_local_walk_without_a_role_names_the_entry(demo):
+    d = Path(os.environ[datasets.MANIFEST_ENV])
+    (d / "local.toml").write_text('[[walk]]\nid = "mine"\n[[walk.files]]\npath = "/x.csv"\n')
+    with pytest.raises(DataError, match=r"walk 1 \('mine'\), file 1: needs a path and a role"):
+        datasets.walks()
+
+
+def test_local_walk_with_an_invalid_id_says_how_to_remove_it(demo):
+    d = Path(os.environ[datasets.MANIFEST_ENV])
+    (d / "local.toml").write_text('[[walk]]\nid = "a--b"\n')
+    with pytest.raises(DataError, match="walktraj remove a--b"):
+        datasets.walks()
+
+
+def test_cli_commands_on_a_damaged_local_manifest_give_one_line(demo, capsys):
+    from walktraj.cli import main
+
+    d = Path(os.environ[datasets.MANIFEST_ENV])
+    (d / "local.toml").write_text("this is = = broken\n")
+    assert main(["fetch"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "local.toml, line 1, column 6" in err and "Traceback" not in err
+
+
+def test_remove_takes_out_a_local_walk_whose_id_is_no_longer_valid(demo):
+    from walktraj.manifest_edit import remove_local_walk
+
+    d = Path(os.environ[datasets.MANIFEST_ENV])
+    (d / "local.toml").write_text('[[walk]]\nid = "a--b"\n\n[[walk]]\nid = "ok"\n')
+    remove_local_walk("a--b")
+    assert [w.id for w in datasets.walks() if w.local] == ["ok"]
+
+
+def test_add_to_a_damaged_local_manifest_names_its_line(demo, tmp_path):
+    from walktraj.manifest_edit import add_local_walk
+
+    d = Path(os.environ[datasets.MANIFEST_ENV])
+    (d / "local.toml").write_text('[[walk]]\nid = "x"\n\nbroken line\n')
+    log = tmp_path / "log.csv"
+    log.write_bytes(CONTENT)
+    with pytest.raises(DataError, match=r"local\.toml, line 4, column"):
+        add_local_walk("mine", log, check=False)

@@ -27,7 +27,7 @@ def test_valid_ids_are_accepted(good):
 
 
 @pytest.mark.parametrize("bad", ["", "../etc", "a/b", "a\\b", "My-Walk", "-lead", ".hidden", "a" * 65,
-                                 "walk\n", "walk id", "walk.toml", "/abs", "é"])
+                                 "walk\n", "walk id", "walk.toml", "/abs", "é", "a--b", "abc-"])
 def test_invalid_ids_are_refused(bad):
     with pytest.raises(UnsafeInput):
         validate_id(bad)
@@ -227,3 +227,67 @@ def test_a_worker_that_dies_fails_only_its_own_log(tmp_path, monkeypatch):
     results = process_many(paths, opts, jobs=2, progress=False)
     assert [r.ok for r in results] == [True, False, True, True]
     assert "die.txt" in results[1].error and "worker process died" in results[1].error
+
+
+# ---------------------------------------------------------------- GPS off the earth
+
+def _plain_with_gps(folder: Path, bad_lat: float) -> Path:
+    """A 20 s walktraj-csv log whose gps.csv has one fix at latitude ``bad_lat`` (line 5)."""
+    folder.mkdir(parents=True)
+    t = np.arange(0, 20, 0.02)
+    (folder / "walk.csv").write_text("time_s,ax,ay,az\n" + "".join(f"{x:.2f},0.1,0.2,9.8\n" for x in t))
+    lat = np.full(20, -33.8889)
+    lat[3] = bad_lat
+    (folder / "gps.csv").write_text("time_s,lat,lon\n" + "".join(
+        f"{i:.1f},{a},{151.1894 + 1e-5 * i}\n" for i, a in enumerate(lat)))
+    return folder / "walk.csv"
+
+
+def test_a_gps_fix_off_the_earth_is_dropped_and_reported():
+    import tempfile
+
+    from walktraj import load
+
+    with tempfile.TemporaryDirectory() as d:
+        w = load(_plain_with_gps(Path(d) / "w", -133.9))
+    assert len(w.gps) == 19 and np.all(np.abs(w.gps.lat) <= 90)
+    r, = [r for r in w.repairs if r.kind == "out-of-range-fix"]
+    assert r.stream == "gps" and r.count == 1 and "-133.9" in r.detail
+
+
+def test_a_valid_gps_fix_is_not_touched(tmp_path):
+    from walktraj import load
+
+    w = load(_plain_with_gps(tmp_path / "w", -33.9))
+    assert len(w.gps) == 20 and not w.repairs
+
+
+@pytest.mark.parametrize("lat, lon", [(-133.9, 151.0), (33.0, 181.0)])
+def test_exports_refuse_a_point_off_the_earth(tmp_path, lat, lon):
+    from walktraj import export
+
+    layer = {"x": (np.array([-33.0, lat]), np.array([151.0, lon]))}
+    with pytest.raises(ValueError, match="off the earth"):
+        export.write_gpx(tmp_path / "t.gpx", layer)
+
+
+# ---------------------------------------------------------------- the command line never shows a traceback
+
+def test_an_unexpected_error_is_one_line_with_exit_status_1(monkeypatch, capsys):
+    from walktraj.cli import info
+
+    def boom(args):
+        raise IndexError("index 0 is out of bounds")
+
+    monkeypatch.setattr(info, "run", boom)
+    assert main(["info", str(THESIS_LOG)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "internal error" in err and "WALKTRAJ_DEBUG=1" in err
+
+
+def test_a_file_system_error_is_one_line_without_the_exception_name(tmp_path, capsys):
+    # The GeoJSON cannot be written into a folder that does not exist: the system's words.
+    target = tmp_path / "none" / "t.geojson"
+    assert main(["track", str(THESIS_LOG), "--geojson", str(target)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"walktraj track: error: {target}: no such file or directory\n"

@@ -82,19 +82,27 @@ def stage_track(*, walk, options, out: Path, files: dict, layers: dict, gyro_cal
     info = {"method": options.method, "label": label, "distance_m": res.distance_m,
             "points": len(track), "trim_start_m": options.trim_start_m, "trim_end_m": options.trim_end_m,
             "details": res.details}
-    if options.method == "thesis":
+    if options.method == "thesis" and res.details.get("speed") == "GPS speed":
         # The thesis' final run (fusion.THESIS_FINAL) takes its speed from GPS, not from steps.
         info["step_length_note"] = "the thesis fusion uses the GPS speed: --step-length changes steps.csv only"
-    layers["_track_enu"] = (label, track.east_m, track.north_m)
+    layers["_track_enu"] = (label, track.east_m, track.north_m, (0.0, 0.0))
+    info["georeferenced"] = res.lat is not None
     if res.lat is None:
         info["shown_points"] = 0
         layers["_track_info"] = info
-        raise _Skip(f"the {options.method} track is not geo-referenced (the log has no GPS fix): no map or export")
+        raise _Skip(f"the {options.method} track is not geo-referenced (the log has no GPS fix), "
+                    "so it cannot go on a map or into GeoJSON/GPX", what="track map and exports")
     tr = trim_track(res.lat, res.lon, track.t, options.trim_start_m, options.trim_end_m)
     info["shown_points"] = int(tr.keep.sum())
+    if (options.trim_start_m or options.trim_end_m) and not tr.keep.any():
+        info["trim_note"] = (f"the trim ({options.trim_start_m:g} m + {options.trim_end_m:g} m) is at least the "
+                             f"track's length ({tr.length_m:.0f} m): nothing of it is shown")
     layers[label] = (tr.lat, tr.lon, tr.t)
-    # The figure shows what the map shows: the hidden stretches stay hidden there too.
-    layers["_track_enu"] = (label, np.asarray(track.east_m)[tr.keep], np.asarray(track.north_m)[tr.keep])
+    # The figure shows what the map shows: the hidden stretches stay hidden there too, and with a
+    # trim its axes are measured from the first point shown, not from the hidden start.
+    e, n = np.asarray(track.east_m)[tr.keep], np.asarray(track.north_m)[tr.keep]
+    origin = (float(e[0]), float(n[0])) if (options.trim_start_m or options.trim_end_m) and len(e) else (0.0, 0.0)
+    layers["_track_enu"] = (label, e - origin[0], n - origin[1], origin)
     if walk.gps is not None and len(walk.gps):
         g = trim_track(walk.gps.lat, walk.gps.lon, walk.gps.t, options.trim_start_m, options.trim_end_m)
         layers["_gps"] = walk.gps.select(g.keep)
@@ -121,8 +129,11 @@ def stage_map(*, walk, options, out: Path, files: dict, layers: dict, title: str
     if gps is None and walk.gps is not None and len(walk.gps):
         g = trim_track(walk.gps.lat, walk.gps.lon, walk.gps.t, options.trim_start_m, options.trim_end_m)
         gps = walk.gps.select(g.keep)
-    tracks = {k: (v[0], v[1]) for k, v in layers.items() if not k.startswith("_")}
+    tracks = {k: (v[0], v[1]) for k, v in layers.items() if not k.startswith("_") and len(v[0])}
     if (gps is None or not len(gps)) and not tracks:
+        if options.trim_start_m or options.trim_end_m:
+            raise _Skip(f"the trim ({options.trim_start_m:g} m + {options.trim_end_m:g} m) hides every GPS fix "
+                        "and track point: nothing to show")
         raise _Skip("no GPS fix and no geo-referenced track to put on a map")
     note = ""
     if options.trim_start_m or options.trim_end_m:
@@ -177,11 +188,15 @@ def stage_figures(*, walk, options, out: Path, files: dict, layers: dict, title:
         save(p_steps.steps_figure(res, f"{title}: steps ({res.method} detector)"), "04_steps")
     tr = layers.get("_track_enu")
     if tr is not None and len(tr[1]):
+        label, e, n, (e0, n0) = tr
         gps = layers.get("_gps")
-        g_en = src.plane.to_enu(gps.lat, gps.lon) if gps is not None and src is not None and src.plane else None
-        save(p_fusion.paths({tr[0]: (tr[1], tr[2])}, f"{title}: {tr[0]} track and GPS fixes, trimmed as on the map",
-                            gps=g_en),
-             "05_track")
+        g_en = None
+        if gps is not None and len(gps) and src is not None and src.plane:
+            ge, gn = src.plane.to_enu(gps.lat, gps.lon)
+            g_en = (ge - e0, gn - n0)  # on the same (re-originated) axes as the track
+        trimmed = options.trim_start_m or options.trim_end_m
+        what = "trimmed as on the map, origin at the first point shown" if trimmed else "track and GPS fixes"
+        save(p_fusion.paths({label: (e, n)}, f"{title}: {label}, {what}", gps=g_en), "05_track")
     files["figures"] = written
     return {"count": len(written)}
 

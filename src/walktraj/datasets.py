@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -86,15 +87,53 @@ def data_dir() -> Path:
                     f"{MANIFEST_ENV} to the folder holding walks.toml")
 
 
+_TOML_WHERE = re.compile(r"^(?P<msg>.*?)\s*\(at line (?P<line>\d+), column (?P<col>\d+)\)$")
+
+
+def read_toml(path: Path) -> dict:
+    """A manifest file as a dict; a damaged one raises :class:`DataError` naming file, line and column.
+
+    ``tomllib`` puts the position at the end of its message ("... (at line 53, column 6)");
+    it is moved to the front, where the other errors of the command line put it.
+    """
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except tomllib.TOMLDecodeError as e:
+        m = _TOML_WHERE.match(str(e))
+        where = f"{path}, line {m['line']}, column {m['col']}" if m else str(path)
+        what = m["msg"] if m else str(e)
+        raise DataError(f"{where}: not valid TOML: {what}; fix or remove that line") from None
+    except UnicodeDecodeError as e:
+        raise DataError(f"{path}: not valid TOML: not UTF-8 text (byte {e.start})") from None
+
+
 def _parse(path: Path, local: bool) -> list[WalkEntry]:
-    with open(path, "rb") as f:
-        doc = tomllib.load(f)
+    from .safety import UnsafeInput, validate_id
+
+    doc = read_toml(path)
+    walks_ = doc.get("walk", [])
+    if not isinstance(walks_, list):
+        raise DataError(f"{path}: 'walk' must be a list of [[walk]] tables")
     out = []
-    for w in doc.get("walk", []):
-        files = tuple(WalkFile(role=x["role"], path=x["path"], url=x.get("url", ""), sha256=x.get("sha256", ""))
-                      for x in w.get("files", []))
+    for n, w in enumerate(walks_, start=1):
+        # A hand-edited entry with a missing or wrong field: name the entry and the field, rather
+        # than fail later with a bare KeyError.
+        label = f"{path}, walk {n}" + (f" ({w.get('id')!r})" if isinstance(w, dict) and "id" in w else "")
+        if not isinstance(w, dict) or "id" not in w:
+            raise DataError(f"{label}: no id")
+        try:
+            validate_id(w["id"])
+        except UnsafeInput as e:
+            fix = f"; remove it with: walktraj remove {w['id']}" if local and isinstance(w["id"], str) else ""
+            raise DataError(f"{label}: {e}{fix}") from None
+        files = []
+        for j, x in enumerate(w.get("files", []), start=1):
+            if not isinstance(x, dict) or not isinstance(x.get("path"), str) or x.get("role") not in ROLES:
+                raise DataError(f"{label}, file {j}: needs a path and a role, one of {', '.join(ROLES)}")
+            files.append(WalkFile(role=x["role"], path=x["path"], url=x.get("url", ""), sha256=x.get("sha256", "")))
         kw = {k: w[k] for k in ("place", "recorded", "device", "app", "licence", "licence_url", "attribution") if k in w}
-        out.append(WalkEntry(id=w["id"], title=w.get("title", w["id"]), files=files,
+        out.append(WalkEntry(id=w["id"], title=w.get("title", w["id"]), files=tuple(files),
                              truth=dict(w.get("truth", {})), local=local, **kw))
     return out
 

@@ -22,13 +22,20 @@ import numpy as np
 DECIMALS = 7
 
 
-def _layer(v):
+def _layer(v, label=""):
     lat = np.asarray(v[0], dtype=float)
     lon = np.asarray(v[1], dtype=float)
     t = np.asarray(v[2], dtype=float) if len(v) > 2 and v[2] is not None else None
     ok = np.isfinite(lat) & np.isfinite(lon)
     if t is not None:
         ok &= np.isfinite(t)
+    # GPX requires |lat| <= 90 and |lon| <= 180, and a GeoJSON reader would draw such a point
+    # anywhere: a track off the earth is a bug upstream, not something to write.
+    off = ok & ((np.abs(lat) > 90) | (np.abs(lon) > 180))
+    if off.any():
+        i = int(np.flatnonzero(off)[0])
+        raise ValueError(f"layer {str(label)!r}: {int(off.sum())} point(s) off the earth, the first "
+                         f"(point {i}) at latitude {lat[i]:g}, longitude {lon[i]:g}")
     return lat[ok], lon[ok], (t[ok] if t is not None else None), int((~ok).sum())
 
 
@@ -46,18 +53,26 @@ def to_geojson(layers: Mapping[str, tuple], properties: Mapping | None = None) -
     -------
     dict
         Each feature's properties: ``label``, ``points``, ``dropped`` (non-finite points left out),
-        and ``t_s`` (list) when times were given.
+        and ``t_s`` (list) when times were given. Geometry: a LineString, a Point for one point,
+        null for none.
+
+    Raises
+    ------
+    ValueError
+        When a point has ``|lat| > 90`` or ``|lon| > 180``.
     """
     feats = []
     for label, v in layers.items():
-        lat, lon, t, dropped = _layer(v)
+        lat, lon, t, dropped = _layer(v, label)
         props = dict(properties or {})
         props.update(label=str(label), points=int(len(lat)), dropped=dropped)
         if t is not None:
             props["t_s"] = [round(float(x), 3) for x in t]
         coords = np.round(np.column_stack([lon, lat]), DECIMALS).tolist()
+        # A LineString needs two positions (RFC 7946, 3.1.4); a layer with none (all trimmed away)
+        # is a feature without geometry (3.2 allows null), so its label and counts stay.
         geom = {"type": "LineString", "coordinates": coords} if len(coords) >= 2 else \
-            {"type": "Point", "coordinates": coords[0]} if coords else {"type": "LineString", "coordinates": []}
+            {"type": "Point", "coordinates": coords[0]} if coords else None
         feats.append({"type": "Feature", "properties": props, "geometry": geom})
     return {"type": "FeatureCollection", "features": feats}
 
@@ -74,7 +89,8 @@ def read_geojson(path) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray | N
     doc = json.loads(Path(path).read_text(encoding="utf-8"))
     out = {}
     for f in doc["features"]:
-        c = np.asarray(f["geometry"]["coordinates"], dtype=float).reshape(-1, 2)
+        geom = f.get("geometry") or {"coordinates": []}
+        c = np.asarray(geom["coordinates"], dtype=float).reshape(-1, 2)
         t = f["properties"].get("t_s")
         out[f["properties"]["label"]] = (c[:, 1], c[:, 0], None if t is None else np.asarray(t, dtype=float))
     return out
@@ -99,7 +115,7 @@ def to_gpx(layers: Mapping[str, tuple], start_utc: datetime | None = None, name:
     if start_utc is not None and start_utc.tzinfo is None:
         start_utc = start_utc.replace(tzinfo=timezone.utc)
     for label, v in layers.items():
-        lat, lon, t, _ = _layer(v)
+        lat, lon, t, _ = _layer(v, label)
         trk = gpxpy.gpx.GPXTrack(name=str(label))
         seg = gpxpy.gpx.GPXTrackSegment()
         for i in range(len(lat)):  # gpxpy is object-per-point; export runs once per walk
@@ -149,7 +165,7 @@ def gpx_xml(layers: Mapping[str, tuple], start_utc: datetime | None = None, name
         parts.append(f"  <metadata>\n    <name>{escape(str(name))}</name>\n  </metadata>\n")
     t0 = None if start_utc is None else np.datetime64(_utc_naive(start_utc), "us")
     for label, v in layers.items():
-        lat, lon, t, _ = _layer(v)
+        lat, lon, t, _ = _layer(v, label)
         n = len(lat)
         total += n
         parts.append(f"  <trk>\n    <name>{escape(str(label))}</name>\n    <trkseg>\n")

@@ -749,18 +749,23 @@ def cumulative_heading(t_s, rate_rad_s) -> np.ndarray:
 
 def gyro_bias(walk, gyro_calibration=None) -> tuple[np.ndarray, str]:
     """Gyro bias (rad/s, 3 axes) and where it came from: the still calibration log's mean, else the
-    walk's own still periods, else zero."""
+    walk's own still periods, else zero.
+
+    The source says when a calibration log was given but has no gyro (so it was not used); it
+    does not say what a method does about a zero bias (the EKF estimates it, the others do not).
+    """
     from .attitude import gyro_bias_from_stillness, thesis_gyro_bias
 
     if gyro_calibration is not None and gyro_calibration.gyro is not None and len(gyro_calibration.gyro):
         return thesis_gyro_bias(gyro_calibration.gyro.xyz), "mean of the still calibration log"
+    unused = "the calibration log has no gyro; " if gyro_calibration is not None else ""
     try:
         sb = gyro_bias_from_stillness(walk)
         if sb.n_samples and np.all(np.isfinite(sb.bias_rad_s)):
-            return np.asarray(sb.bias_rad_s), f"still periods inside the walk ({sb.n_samples} samples)"
+            return np.asarray(sb.bias_rad_s), f"{unused}still periods inside the walk ({sb.n_samples} samples)"
     except ValueError:  # the stillness search needs accel + gyro; fall back to zero, reported
         pass
-    return np.zeros(3), "none found: zero (the EKF estimates the residual)"
+    return np.zeros(3), f"{unused}none found: zero"
 
 
 def initial_heading(walk, compass=None) -> tuple[float, float, str]:
@@ -932,6 +937,27 @@ def _compasses(walk, compass_calibration, thesis: bool):
     return out[0], out[1], notes
 
 
+#: The shortest log a track (or the pipeline) is made from: below this there is no step to count,
+#: no 1 Hz compass update and no 3 s of compass for the initial heading, and the stages fail
+#: in ways that say nothing about the cause.
+MIN_LOG_SAMPLES = 10
+MIN_LOG_S = 2.0
+
+
+def check_long_enough(walk) -> None:
+    """Raise ValueError, naming the log, when its accelerometer or gyroscope stream is too short.
+
+    Too short: fewer than :data:`MIN_LOG_SAMPLES` samples or less than :data:`MIN_LOG_S` seconds.
+    """
+    for name, s in (("accelerometer", walk.accel), ("gyroscope", walk.gyro)):
+        if s is None:
+            continue
+        n, d = len(s), s.duration_s
+        if n < MIN_LOG_SAMPLES or d < MIN_LOG_S:
+            raise ValueError(f"{walk.source}: too short: {n} {name} samples over {d:.1f} s; "
+                             f"at least {MIN_LOG_SAMPLES} samples over {MIN_LOG_S:g} s are needed")
+
+
 def prepare(walk, gyro_calibration=None, compass_calibration=None, thesis: bool = True) -> WalkSources:
     """Compute every source the fusion methods need, once per walk (steps, gyro, compasses, GPS).
 
@@ -942,6 +968,7 @@ def prepare(walk, gyro_calibration=None, compass_calibration=None, thesis: bool 
 
     if walk.gyro is None or len(walk.gyro) < 2:
         raise ValueError(f"{walk.source}: the log has no gyroscope stream, so no track can be dead-reckoned")
+    check_long_enough(walk)
     notes = []
     plane = None
     g = walk.gps
@@ -1002,6 +1029,7 @@ def ekf_inputs(src: WalkSources, gps_keep=None, compass_rate_hz: float = 1.0) ->
     c_rad = np.zeros(0)
     if comp is not None and len(comp.t):
         tc = np.arange(max(t0, float(comp.t[0])) + 1.0 / compass_rate_hz, min(t1, float(comp.t[-1])), 1.0 / compass_rate_hz)
+    if len(tc):  # (a compass shorter than one bin gives no update)
         # circular mean of the samples in each bin
         bins = np.searchsorted(tc, comp.t, side="left")
         r = np.radians(np.asarray(comp.true_deg, dtype=float))
@@ -1138,6 +1166,31 @@ THESIS_FINAL = ThesisConfig("gps", "phone", True)
 THESIS_OWN = ThesisConfig("steps", "own", True)
 
 
+#: Source of the thesis fusion's initial heading when the log has the phone's own.
+PHONE_H0 = "phone's first true heading"
+
+
+def thesis_initial_heading(src: WalkSources) -> tuple[float, str]:
+    """The thesis fusion's initial heading (degrees) and its source: the phone's first true
+    heading, as the program, else the walk's own (:attr:`WalkSources.h0_deg`)."""
+    hd = src.walk.heading
+    if hd is not None and len(hd) and np.isfinite(hd.true_deg).any():
+        return float(hd.true_deg[np.flatnonzero(np.isfinite(hd.true_deg))[0]]), PHONE_H0
+    return float(src.h0_deg), src.h0_source
+
+
+def thesis_step_source(src: WalkSources) -> tuple[object, str]:
+    """The steps behind the thesis' step speed and their detector: the thesis' roll peaks, else
+    (none found, or the detector failed) Chapter 4's default detector."""
+    if src.thesis_steps is not None and src.thesis_steps.count:
+        return src.thesis_steps, "thesis"
+    return src.steps, "default, as the thesis detector found none"
+
+
+def _has_gps_speed(walk) -> bool:
+    return walk.gps is not None and bool(np.isfinite(walk.gps.speed_mps).any())
+
+
 def thesis_inputs(src: WalkSources, config: ThesisConfig = THESIS_FINAL, gps_keep=None) -> dict:
     """Arrays for :func:`thesis_fusion` from a walk, with the chosen sources (falling back, noted).
 
@@ -1156,11 +1209,8 @@ def thesis_inputs(src: WalkSources, config: ThesisConfig = THESIS_FINAL, gps_kee
     # on the same rows, and the program used the accelerometer timestamps.
     t = walk.accel.t if walk.accel is not None and len(walk.accel) == len(walk.gyro) else walk.gyro.t
     hd = walk.heading
-    phone_h0 = None
-    if hd is not None and len(hd) and np.isfinite(hd.true_deg).any():
-        phone_h0 = float(hd.true_deg[np.flatnonzero(np.isfinite(hd.true_deg))[0]])
-    h0 = phone_h0 if phone_h0 is not None else src.h0_deg
-    if phone_h0 is None:
+    h0, h0_source = thesis_initial_heading(src)
+    if h0_source != PHONE_H0:
         notes.append(f"no phone heading: initial heading from {src.h0_source}")
     if src.gyro_calibration is not None and src.gyro_calibration.gyro is not None:
         bz = float(thesis_gyro_bias(src.gyro_calibration.gyro.xyz)[2])
@@ -1172,7 +1222,7 @@ def thesis_inputs(src: WalkSources, config: ThesisConfig = THESIS_FINAL, gps_kee
     gps_t = src.gps_t
     keep = np.ones(len(gps_t), dtype=bool) if gps_keep is None else np.asarray(gps_keep, dtype=bool)
     speed = None
-    if config.speed == "gps" and walk.gps is not None and np.isfinite(walk.gps.speed_mps).any():
+    if config.speed == "gps" and _has_gps_speed(walk):
         ok = np.isfinite(walk.gps.speed_mps) & np.isin(walk.gps.t, gps_t[keep])
         # SensorLog repeats the last fix: a withheld fix's speed is not seen, the last one is held
         speed, _ = hold(t, walk.gps.t[ok], walk.gps.speed_mps[ok])
@@ -1180,7 +1230,7 @@ def thesis_inputs(src: WalkSources, config: ThesisConfig = THESIS_FINAL, gps_kee
     if speed is None:
         if config.speed == "gps":
             notes.append("no GPS speed: step speed used")
-        ts = src.thesis_steps if src.thesis_steps is not None and src.thesis_steps.count else src.steps
+        ts, _ = thesis_step_source(src)
         if ts is not None and ts.count:
             speed = speed_at(t, ts.times_s, step_speed(ts, THESIS_STEP_M))
         else:
@@ -1280,7 +1330,7 @@ def run_track(walk, method: str = "ekf", gyro_calibration=None, compass_calibrat
     origin = (src.plane.lat0, src.plane.lon0) if src.plane else None
     details = {"notes": list(src.notes), "gyro_bias_source": src.bias_source,
                "initial_heading_deg": src.h0_deg, "initial_heading_source": src.h0_source,
-               "steps": int(src.steps.count) if src.steps is not None else 0,
+               "steps": int(src.steps.count) if src.steps is not None else 0, "steps_method": "default",
                "gps_fixes": int(len(src.gps_t)), "gps_withheld": int((~keep).sum()),
                "gps_outages": [list(map(float, o)) for o in gps_outages]}
     if method == "pdr":
@@ -1291,11 +1341,20 @@ def run_track(walk, method: str = "ekf", gyro_calibration=None, compass_calibrat
         e, n = thesis_smoothing(r.east_m, r.north_m, r.t, src.gps_t[keep], src.gps_e[keep], src.gps_n[keep],
                                 circular=False)
         tr = Track(r.t, e, n, "thesis fusion", origin)
-        details.update(heading_updates=int(len(r.heading_updates)), position_updates=int(len(r.position_updates)),
+        # What the thesis fusion used, not what the other methods would: its own steps (their
+        # speed drives it only without GPS speed: the final run takes the GPS speed) and heading.
+        ts, ts_method = thesis_step_source(src)
+        h0, h0_source = thesis_initial_heading(src)
+        speed = ("GPS speed" if THESIS_FINAL.speed == "gps" and _has_gps_speed(src.walk)
+                 else f"step speed, {THESIS_STEP_M} m per step (steps: {ts_method})")
+        details.update(steps=int(ts.count) if ts is not None else 0, steps_method=ts_method, speed=speed,
+                       initial_heading_deg=h0, initial_heading_source=h0_source,
+                       heading_updates=int(len(r.heading_updates)), position_updates=int(len(r.position_updates)),
                        thesis_notes=r.params["notes"], config=r.params["config"])
     else:
         r = run_ekf(src, keep, smooth=smooth)
         tr = r.track("EKF" if smooth else "EKF (forward)", origin)
+        details["gyro_bias_source"] = f"{src.bias_source} (the EKF estimates what remains)"
         details.update(gps_used=r.gps_used, gps_rejected=r.gps_rejected, compass_used=r.compass_used,
                        compass_rejected=r.compass_rejected, smoothed=bool(smooth),
                        final_gyro_bias_rad_s=float(r.x[-1, 3]) if len(r.x) else None,

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import os
 import tempfile
-import tomllib
 from pathlib import Path
 
 from .safety import UnsafeInput, validate_id
@@ -40,18 +39,20 @@ def add_local_walk(walk_id: str, log, *, title: str | None = None, gyro_calibrat
     data_dir : path-like, optional
         Folder holding ``walks.toml`` (default :func:`walktraj.datasets.data_dir`).
     replace : bool
-        Replace an existing local walk of the same id instead of refusing.
+        Replace an existing local walk of the same id instead of refusing; refused when there is
+        none (a mistyped id would otherwise add a second walk beside the one meant).
     check : bool
-        Load every file with :func:`walktraj.load` first, so a bad log is refused now, not at build time.
+        Load every file with :func:`walktraj.load` first, and check the calibration logs
+        (:func:`walktraj.calibration.check_calibration`), so a bad file is refused now, not at
+        build time.
 
     Returns
     -------
     Path
         The local manifest written.
     """
-    import tomli_w
-
     from . import datasets
+    from .calibration import check_calibration
     from .ingest import load
 
     validate_id(walk_id)
@@ -67,24 +68,48 @@ def add_local_walk(walk_id: str, log, *, title: str | None = None, gyro_calibrat
         if not ap.exists():
             raise FileNotFoundError(f"{p}: no such file or folder")
         if check:
-            load(ap)  # raises LogFormatError naming the file and what is wrong
+            w = load(ap)  # raises LogFormatError naming the file and what is wrong
+            if role != "log":
+                check_calibration(w, role, p)  # e.g. a walk given as the "still" gyro log
         files.append({"role": role, "path": str(ap)})
     local = d / "local.toml"
-    doc = {"walk": []}
-    if local.is_file():
-        with open(local, "rb") as f:
-            doc = tomllib.load(f)
-        doc.setdefault("walk", [])
+    doc = _read_local(local)
     existing = [w for w in doc["walk"] if w.get("id") == walk_id]
     if existing and not replace:
         raise UnsafeInput(f"walk id {walk_id!r} is already in {local}; use --replace to update it")
+    if replace and not existing:
+        raise UnsafeInput(f"no local walk {walk_id!r} to replace in {local} ({_known(doc)}); "
+                          "leave out --replace to add it")
     doc["walk"] = [w for w in doc["walk"] if w.get("id") != walk_id]
     entry = {"id": walk_id, "title": _clean_title(title) if title else walk_id, "files": files}
     doc["walk"].append(entry)
+    _write_local(local, doc)
+    return local
+
+
+def _read_local(local: Path) -> dict:
+    """``data/local.toml`` as a dict with a "walk" list (empty when there is no file)."""
+    from .datasets import DataError, read_toml
+
+    doc = read_toml(local) if local.is_file() else {}
+    doc.setdefault("walk", [])
+    if not isinstance(doc["walk"], list) or not all(isinstance(w, dict) for w in doc["walk"]):
+        raise DataError(f"{local}: 'walk' must be a list of [[walk]] tables; fix it or delete the file")
+    return doc
+
+
+def _known(doc: dict) -> str:
+    ids = [str(w.get("id")) for w in doc["walk"] if isinstance(w, dict)]
+    return "local walks: " + ", ".join(ids) if ids else "it holds no walk"
+
+
+def _write_local(local: Path, doc: dict) -> None:
+    import tomli_w
+
     text = ("# Your own walks (walktraj add). Not committed: the paths are on this machine.\n"
             + tomli_w.dumps(doc))
     # Written to a temporary file and renamed, so an interrupted write never leaves half a manifest.
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".local.toml.")
+    fd, tmp = tempfile.mkstemp(dir=local.parent, prefix=".local.toml.")
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
@@ -92,26 +117,36 @@ def add_local_walk(walk_id: str, log, *, title: str | None = None, gyro_calibrat
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-    return local
 
 
-def remove_local_walk(walk_id: str, data_dir=None) -> bool:
-    """Remove a walk from ``data/local.toml``; returns whether it was there."""
-    import tomli_w
+def remove_local_walk(walk_id: str, data_dir=None) -> Path:
+    """Remove a walk from ``data/local.toml`` (its files are left alone).
 
+    ``walk_id`` is matched as written in the file, without :func:`walktraj.safety.validate_id`,
+    so that an entry whose id is no longer valid (``a--b``, accepted by older versions) can be
+    removed too.
+
+    Returns
+    -------
+    Path
+        The local manifest written.
+
+    Raises
+    ------
+    UnsafeInput
+        When the id is one of the book's own walks, or not in the local manifest.
+    """
     from . import datasets
 
-    validate_id(walk_id)
     d = Path(data_dir) if data_dir is not None else datasets.data_dir()
     local = d / "local.toml"
-    if not local.is_file():
-        return False
-    with open(local, "rb") as f:
-        doc = tomllib.load(f)
-    walks = doc.get("walk", [])
-    kept = [w for w in walks if w.get("id") != walk_id]
-    if len(kept) == len(walks):
-        return False
+    committed = {w.id for w in datasets._parse(d / "walks.toml", local=False)}
+    if walk_id in committed:
+        raise UnsafeInput(f"walk {walk_id!r} is one of the book's own walks (data/walks.toml), not a local one")
+    doc = _read_local(local)
+    kept = [w for w in doc["walk"] if w.get("id") != walk_id]
+    if len(kept) == len(doc["walk"]):
+        raise UnsafeInput(f"no local walk {walk_id!r} in {local} ({_known(doc)})")
     doc["walk"] = kept
-    local.write_text(tomli_w.dumps(doc), encoding="utf-8")
-    return True
+    _write_local(local, doc)
+    return local

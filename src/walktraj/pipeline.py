@@ -10,6 +10,10 @@ or, unchanged, on a cluster engine. What it writes, into ``options.out_dir``:
 * ``summary.json``: what the log holds, the steps, the distance, what was skipped and why;
 * ``figures/*.png``: the chapter figures for this walk.
 
+Outputs of an earlier run in that folder that this run does not write again are removed (and
+listed in ``summary.json`` and the result), so the folder never mixes two walks; a log that fails
+leaves none of its outputs.
+
 Privacy: :func:`trim_track` hides the first and last stretch of every geo-referenced layer, as
 fitness apps do to keep a home address off a shared map.
 """
@@ -42,7 +46,8 @@ class ProcessOptions:
     Attributes
     ----------
     out_dir : Path
-        Folder the outputs go to (created; files in it are overwritten).
+        Folder the outputs go to (created; an earlier run's outputs in it are overwritten, or
+        removed when this run does not write them again; other files are left alone).
     walk_id : str or None
         Id used in titles and file metadata; default: made from the log's file name.
     title : str or None
@@ -92,6 +97,9 @@ class ProcessResult:
         The contents of ``summary.json``.
     notes : list of str
         Stages skipped for this walk and why (e.g. "map: the log has no GPS").
+    removed : list of str
+        Outputs of an earlier run in ``out_dir`` that this run does not write again, removed so
+        that the folder holds one walk's outputs only (names relative to ``out_dir``).
     elapsed_s : float
         Wall time (s).
     """
@@ -104,6 +112,7 @@ class ProcessResult:
     files: dict[str, str] = field(default_factory=dict)
     summary: dict[str, Any] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    removed: list[str] = field(default_factory=list)
     elapsed_s: float = 0.0
 
 
@@ -238,16 +247,66 @@ def unique_ids(paths: Iterable[Path], root) -> list[str]:
 
 # --------------------------------------------------------------------------- one walk
 
+#: Every file :func:`process_log` may write, relative to the output folder. Only these are ever
+#: removed from an output folder (an earlier run's), never any other file in it.
+OUTPUT_FILES = ("map.html", "track.geojson", "track.gpx", "steps.csv", "summary.json")
+#: The figures :func:`walktraj._pipeline_stages.stage_figures` may write into ``figures/``.
+FIGURE_FILES = ("01_raw_streams.png", "01_accel_intervals.png", "03_compass_vs_phone.png", "03_field.png",
+                "04_steps.png", "05_track.png")
+
+
+class OutputError(ValueError):
+    """The output folder cannot be used (a file of that name exists, no permission)."""
+
+
 def _error_line(e: BaseException, path) -> str:
+    """One line for a log that failed: what was wrong, naming the file, without exception names."""
     msg = str(e).replace("\n", " ").strip()
-    if type(e).__name__ in ("LogFormatError", "DataError", "UnsafeInput"):
+    if type(e).__name__ in ("LogFormatError", "DataError", "UnsafeInput", "OutputError", "CalibrationError"):
         return msg[:500]
-    # Unexpected: still one line, with the kind of error and the file, so a batch can go on.
-    return f"{path}: {type(e).__name__}: {msg[:400]}"
+    if isinstance(e, ValueError):  # the library's own checks: a sentence about the input
+        return (msg if str(path) in msg else f"{path}: {msg}")[:500]
+    if isinstance(e, OSError):
+        where = e.filename if e.filename is not None else path
+        return f"{where}: {e.strerror or msg}"[:500]
+    # A bug: still one line, with the kind of error and the file, so a batch can go on.
+    return f"{path}: internal error ({type(e).__name__}: {msg[:400]}); WALKTRAJ_DEBUG=1 shows the traceback"
+
+
+def _output_dir(out: Path) -> bool:
+    """Create the output folder if needed; returns whether it was created. Refuses a file."""
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"output folder {out}: a file of that name exists; give another --out")
+    try:
+        out.mkdir(parents=True, exist_ok=False)
+        return True
+    except FileExistsError:
+        return False
+    except OSError as e:
+        raise OutputError(f"output folder {out}: cannot create it ({e.strerror or e})") from None
+
+
+def _remove_outputs(out: Path, names) -> list[str]:
+    """Remove the files ``names`` (relative to ``out``) that exist; returns those removed."""
+    removed = []
+    for name in names:
+        p = out / name
+        if p.is_file() or p.is_symlink():
+            p.unlink()
+            removed.append(name)
+    figs = out / "figures"
+    if figs.is_dir() and not any(figs.iterdir()):
+        figs.rmdir()
+    return removed
 
 
 def process_log(path, options: ProcessOptions) -> ProcessResult:
     """Process one log into maps, exports, a steps table, a summary and figures.
+
+    The output folder ends up holding this walk's outputs only: files an earlier run wrote there
+    (:data:`OUTPUT_FILES`, :data:`FIGURE_FILES`) and this one does not are removed and listed in
+    ``removed``; other files are left alone. A log that fails leaves none of its outputs, and no
+    folder if it made one.
 
     Parameters
     ----------
@@ -264,38 +323,54 @@ def process_log(path, options: ProcessOptions) -> ProcessResult:
     path = Path(path)
     wid = options.walk_id or slugify(path.stem if path.is_file() else path.name)
     res = ProcessResult(source=str(path), walk_id=wid, ok=False)
+    out = Path(options.out_dir)
+    made: list[Path] = []  # the output folder, once this run created it
     try:
         validate_id(wid)
         if options.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, not {options.method!r}")
-        out = Path(options.out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        res.out_dir = str(out.resolve())
-        _run(path, wid, options, out, res)
+        if out.exists() and not out.is_dir():  # checked before the (slow) load
+            raise OutputError(f"output folder {out}: a file of that name exists; give another --out")
+        _run(path, wid, options, out, res, made)
         res.ok = True
     except Exception as e:  # a bad log must not stop a batch: report which and why
         res.error = _error_line(e, path)
         if os.environ.get("WALKTRAJ_DEBUG"):
             res.error += "\n" + traceback.format_exc()
+        # No half set of outputs: without summary.json they would look like a finished run.
+        written = [f for k, v in res.files.items() for f in (v if k == "figures" else [v])]
+        for f in written:
+            Path(f).unlink(missing_ok=True)
+        res.files = {}
+        if out.is_dir():
+            _remove_outputs(out, ())
+            if made and not any(out.iterdir()):
+                out.rmdir()
+        res.out_dir = ""
     res.elapsed_s = round(time.monotonic() - t0, 3)
     return res
 
 
-def _load_calibration(p):
-    from .ingest import load
-
-    return None if p is None else load(p)
-
-
-def _run(path: Path, wid: str, o: ProcessOptions, out: Path, res: ProcessResult) -> None:
+def _run(path: Path, wid: str, o: ProcessOptions, out: Path, res: ProcessResult, made: list) -> None:
+    from .calibration import load_calibration
+    from .fusion import check_long_enough
     from .ingest import load
 
     walk = load(path)
+    check_long_enough(walk)
     title = o.title if o.title is not None else wid
-    gyro_cal = _load_calibration(o.gyro_calibration)
-    compass_cal = _load_calibration(o.compass_calibration)
+    gyro = load_calibration(o.gyro_calibration, "gyro_calibration")
+    compass = load_calibration(o.compass_calibration, "compass_calibration")
+    gyro_cal = gyro.walk if gyro is not None else None
+    compass_cal = compass.walk if compass is not None else None
+    # Only now, with the inputs read, is the folder made (a log that cannot be read leaves none).
+    if _output_dir(out):
+        made.append(out)
+    res.out_dir = str(out.resolve())
     summary: dict[str, Any] = {"walk_id": wid, "title": title, "method": o.method,
-                               "step_length": o.step_length, "log": walk.summary()}
+                               "step_length": o.step_length, "log": walk.summary(),
+                               "calibration": {"gyro": gyro.summary() if gyro else None,
+                                               "compass": compass.summary() if compass else None}}
     stages = _stages()
     geo_layers: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     for name, fn in stages:
@@ -303,7 +378,7 @@ def _run(path: Path, wid: str, o: ProcessOptions, out: Path, res: ProcessResult)
             info = fn(walk=walk, options=o, out=out, files=res.files, layers=geo_layers,
                       gyro_cal=gyro_cal, compass_cal=compass_cal, title=title)
         except _Skip as s:
-            res.notes.append(f"{name}: {s}")
+            res.notes.append(f"{s.what or name}: {s}")
             if f"_{name}_info" in geo_layers:  # what the stage measured before it stopped
                 summary[name] = geo_layers[f"_{name}_info"]
             continue
@@ -314,13 +389,27 @@ def _run(path: Path, wid: str, o: ProcessOptions, out: Path, res: ProcessResult)
     summary["files"] = {k: (Path(v).name if k != "figures" else [f"figures/{Path(f).name}" for f in v])
                         for k, v in res.files.items()}
     p = out / "summary.json"
+    written = {"summary.json", *(summary["files"][k] for k in summary["files"] if k != "figures"),
+               *summary["files"].get("figures", [])}
+    # An earlier run's outputs this run did not write (its map, when this walk has no GPS) would
+    # pass for this walk's: removed, and said.
+    res.removed = _remove_outputs(out, [n for n in (*OUTPUT_FILES, *(f"figures/{f}" for f in FIGURE_FILES))
+                                        if n not in written])
+    summary["removed"] = res.removed
     p.write_text(json.dumps(_jsonable(summary), indent=2, allow_nan=False))
     res.files["summary"] = str(p)
     res.summary = summary
 
 
 class _Skip(Exception):
-    """A stage that does not apply to this walk (a stream is missing); the reason is reported."""
+    """A stage that does not apply to this walk (a stream is missing); the reason is reported.
+
+    ``what`` names what was skipped when that is not the whole stage (default: the stage's name).
+    """
+
+    def __init__(self, reason: str, what: str | None = None):
+        super().__init__(reason)
+        self.what = what
 
 
 def _jsonable(x):

@@ -9,9 +9,10 @@ import html
 import re
 from pathlib import Path
 
-#: A walk id: lower-case letters, digits and dashes, starting with a letter or digit, at most 64
-#: characters. No dots or slashes, so an id is always one safe path component.
-ID_PATTERN = r"^[a-z0-9][a-z0-9-]{0,63}$"
+#: A walk id: 1-64 lower-case letters and digits in words joined by single dashes (``my-walk-2026``).
+#: No dots or slashes, so an id is always one safe path component; no leading, trailing or doubled
+#: dash, so an id is what :func:`slugify` makes of it (``a--b`` and ``abc-`` would not round-trip).
+ID_PATTERN = r"^(?=.{1,64}$)[a-z0-9]+(?:-[a-z0-9]+)*$"
 _ID_RE = re.compile(ID_PATTERN)
 
 
@@ -23,8 +24,8 @@ def validate_id(walk_id: str) -> str:
     """Return ``walk_id`` if it matches :data:`ID_PATTERN`, else raise :class:`UnsafeInput`."""
     if not isinstance(walk_id, str) or not _ID_RE.fullmatch(walk_id):
         shown = walk_id if isinstance(walk_id, str) else type(walk_id).__name__
-        raise UnsafeInput(f"invalid walk id {shown[:80]!r}: use 1-64 lower-case letters, digits and dashes, "
-                          f"starting with a letter or digit ({ID_PATTERN})")
+        raise UnsafeInput(f"invalid walk id {shown[:80]!r}: use 1-64 lower-case letters and digits, words joined "
+                          f"by single dashes, e.g. my-walk-2026")
     return walk_id
 
 

@@ -330,7 +330,8 @@ class Walk:
     accel : Accelerometer
         Always present.
     gyro, mag, heading, gps, pedometer, attitude, reference_steps : stream or None
-        Present when the log has them.
+        Present when the log has them. GPS fixes off the earth (``|lat| > 90`` or
+        ``|lon| > 180``) are dropped when the walk is made, with a repair ("out-of-range-fix").
     repairs : list of Repair
         Every change a reader made to the data, counted (nothing is dropped silently).
     """
@@ -346,6 +347,20 @@ class Walk:
     attitude: Attitude | None = None
     reference_steps: ReferenceSteps | None = None
     repairs: list[Repair] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        # Every reader builds its walk here, so this one check covers every format: a fix off the
+        # earth (a swapped or corrupt column) would put the track anywhere and make invalid GPX.
+        g = self.gps
+        if g is not None and len(g):
+            off = (np.abs(g.lat) > 90) | (np.abs(g.lon) > 180)
+            if off.any():
+                self.gps = g.select(~off)
+                i = int(np.flatnonzero(off)[0])
+                self.repairs.append(Repair(
+                    "gps", "out-of-range-fix", int(off.sum()),
+                    f"fixes with latitude outside -90..90 or longitude outside -180..180 dropped; "
+                    f"the first at t = {g.t[i]:.1f} s: {g.lat[i]:g}, {g.lon[i]:g}"))
 
     def streams(self) -> dict[str, Stream]:
         """The streams present, by name."""

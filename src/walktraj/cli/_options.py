@@ -29,6 +29,12 @@ def metres(text: str) -> float:
     return v
 
 
+def method_name(method: str) -> str:
+    """The track method of a ``--method`` value: ``default`` is ``ekf``, as ``steps`` and
+    ``heading`` call their non-thesis method ``default``."""
+    return "ekf" if method == "default" else method
+
+
 def add_trim_options(p) -> None:
     """``--trim-start/--trim-end METRES``: hide the first / last stretch of every track (privacy)."""
     p.add_argument("--trim-start", type=metres, default=0.0, metavar="METRES",
@@ -44,10 +50,10 @@ def add_processing_options(p) -> None:
                    help="log of the phone waved in a figure eight (magnetometer), as the thesis' set 2")
     p.add_argument("--step-length", type=step_length, default="auto", metavar="auto|METRES",
                    help="step length in metres, or auto to estimate it per step (default auto)")
-    p.add_argument("--method", choices=["thesis", "ekf"], default="ekf",
-                   help="ekf (default): the EKF with chapter 4's step detector, for a phone held any way; "
-                        "thesis: the thesis' fusion and roll-peak steps, as its program did them "
-                        "(meant for a level phone, top forward)")
+    p.add_argument("--method", choices=["thesis", "ekf", "default"], default="ekf",
+                   help="ekf (default; 'default' is the same): the EKF with chapter 4's step detector, for a "
+                        "phone held any way; thesis: the thesis' fusion (GPS speed, phone heading) and "
+                        "roll-peak steps, as its program did them (meant for a level phone, top forward)")
     p.add_argument("--no-figures", action="store_true", help="skip the chapter figures (faster)")
     add_trim_options(p)
 
@@ -57,5 +63,5 @@ def options_from(args, out_dir: Path, walk_id=None, title=None):
 
     return ProcessOptions(out_dir=out_dir, walk_id=walk_id, title=title,
                           gyro_calibration=args.gyro_calibration, compass_calibration=args.compass_calibration,
-                          step_length=args.step_length, method=args.method,
+                          step_length=args.step_length, method=method_name(args.method),
                           trim_start_m=args.trim_start, trim_end_m=args.trim_end, figures=not args.no_figures)

@@ -31,6 +31,8 @@ def run(args) -> int:
         raise UserError(f"{args.folder}: not a folder")
     if args.jobs < 0:
         raise UserError("--jobs must be >= 0 (0: all cores)")
+    if args.out.exists() and not args.out.is_dir():
+        raise UserError(f"--out {args.out}: a file of that name exists; give a folder")
     logs = find_logs(args.folder)
     if not logs:
         raise UserError(f"{args.folder}: no log found (looked for .csv, .txt, .tsv, .zip and per-sensor folders)")

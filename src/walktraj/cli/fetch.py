@@ -1,6 +1,8 @@
 """``walktraj fetch [ID ...]``: fetch the manifest's walks (checksums verified)."""
 from __future__ import annotations
 
+import sys
+
 
 def register(sub) -> None:
     p = sub.add_parser("fetch", help="fetch walks of the manifest into the cache (or check the mirror)")
@@ -12,7 +14,17 @@ def run(args) -> int:
     from .. import datasets
 
     ids = args.ids or datasets.walk_ids()
+    failed = []
     for i in ids:
-        paths = datasets.fetch(i)
+        # One walk that cannot be had (a moved local file, no network) must not stop the others.
+        try:
+            paths = datasets.fetch(i)
+        except datasets.DataError as e:
+            print(f"{i}: error: {e}", file=sys.stderr)
+            failed.append(i)
+            continue
         print(f"{i}: " + ", ".join(f"{k}={v}" for k, v in paths.items() if v is not None))
+    if failed:
+        print(f"{len(ids) - len(failed)} of {len(ids)} walks fetched; failed: {', '.join(failed)}", file=sys.stderr)
+        return 1
     return 0

@@ -10,6 +10,10 @@ import json
 
 from . import UserError
 
+#: Fewest magnetometer samples a heading is computed from (what
+#: :func:`walktraj.magnetometer.compass_heading` itself requires).
+MIN_MAG_SAMPLES = 10
+
 
 def register(sub) -> None:
     p = sub.add_parser("heading", help="compass heading: calibration, declination, difference from the phone's heading")
@@ -23,25 +27,35 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from ..calibration import CalibrationError, load_calibration
     from ..ingest import load
     from ..magnetometer import compass_heading
+    from . import repairs_line
 
     walk = load(args.log)
     if walk.mag is None:
         raise UserError(f"{args.log}: the log has no magnetometer stream")
-    cal = None
-    if args.compass_calibration:
-        cal = load(args.compass_calibration)
-        if cal.mag is None:
-            raise UserError(f"{args.compass_calibration}: the calibration log has no magnetometer stream")
-    ch = compass_heading(walk, calibration_walk=cal, method=args.method)
+    if len(walk.mag) < MIN_MAG_SAMPLES:
+        raise UserError(f"{args.log}: too short: {len(walk.mag)} magnetometer samples over "
+                        f"{walk.mag.duration_s:.1f} s; a heading needs at least {MIN_MAG_SAMPLES}")
+    try:
+        c = load_calibration(args.compass_calibration, "compass_calibration")
+    except CalibrationError as e:
+        raise UserError(str(e)) from None
+    cal = c.walk if c is not None else None
+    try:
+        ch = compass_heading(walk, calibration_walk=cal, method=args.method)
+    except ValueError as e:  # the compass' own checks: a sentence naming the log
+        raise UserError(str(e) if str(args.log) in str(e) else f"{args.log}: {e}") from None
     s = ch.summary(walk.heading)
     s["source"] = walk.source
     s["has_phone_heading"] = walk.heading is not None
+    s["repairs"] = [vars(r) for r in walk.repairs]
     if args.json:
         print(json.dumps(s))
         return 0
     print(f"{walk.source}  (method {s['method']})")
+    print(f"  {repairs_line(walk.repairs)}")
     print(f"  calibration: {s['calibration']}: {s['reason']}")
     print(f"  declination: {s['declination_deg']:+.2f} deg ({s['declination_source']})")
     if s["model_total_uT"] is not None:

@@ -38,19 +38,38 @@ def run(args) -> int:
 
 
 def summary_text(res) -> str:
+    from . import repairs_line
+
     s = res.summary
     log = s.get("log", {})
     lines = [f"{res.walk_id}: {res.source}",
-             f"  format {log.get('format')}, {log.get('duration_s', 0):.1f} s, streams: {', '.join(log.get('streams', {}))}"]
+             f"  format {log.get('format')}, {log.get('duration_s', 0):.1f} s, streams: {', '.join(log.get('streams', {}))}",
+             f"  {repairs_line(log.get('repairs', []))}"]
+    for role, c in (s.get("calibration") or {}).items():
+        if c:
+            sd = f", gyro spread {c['gyro_sd_rad_s']:.4f} rad/s" if c.get("gyro_sd_rad_s") is not None else ""
+            lines.append(f"  {role} calibration: {c['path']} ({c['samples']} samples{sd})")
     st = s.get("steps")
     if st:
-        lines.append(f"  steps: {st['count']} ({st['method']}), mean length {st['mean_length_m']:.2f} m")
+        mean = f", mean length {st['mean_length_m']:.2f} m" if st["count"] else ""
+        lines.append(f"  steps: {st['count']} ({st['method']}){mean}")
     tr = s.get("track")
     if tr:
-        lines.append(f"  track ({tr['method']}): {tr['distance_m']:.0f} m; shown {tr['shown_points']} of "
-                     f"{tr['points']} points (trimmed {tr['trim_start_m']:.0f} m / {tr['trim_end_m']:.0f} m)")
+        d = tr.get("details", {})
+        head = f"  track ({tr['method']}): {tr['distance_m']:.0f} m from {tr['points']} points"
+        if d.get("steps_method") and st and d.get("steps_method") != st.get("method"):
+            head += f" (its steps: {d['steps_method']})"
+        if not tr.get("georeferenced", True):
+            lines.append(f"{head}, on a local east/north frame")
+        else:
+            lines.append(f"{head}; shown {tr['shown_points']} (trimmed {tr['trim_start_m']:.0f} m / "
+                         f"{tr['trim_end_m']:.0f} m)")
+        if tr.get("trim_note"):
+            lines.append(f"  note: {tr['trim_note']}")
     for n in res.notes:
         lines.append(f"  skipped {n}")
+    if res.removed:
+        lines.append(f"  removed {len(res.removed)} outputs of an earlier run: {', '.join(res.removed)}")
     lines.append(f"  wrote {len(res.files)} outputs to {res.out_dir} in {res.elapsed_s:.1f} s:")
     for k, v in res.files.items():
         if k == "figures":

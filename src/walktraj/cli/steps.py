@@ -22,7 +22,7 @@ def register(sub) -> None:
 def run(args) -> int:
     from .. import steps
     from ..ingest import load
-    from . import UserError
+    from . import UserError, repairs_line
 
     walk = load(args.log)
     try:
@@ -57,15 +57,16 @@ def run(args) -> int:
         "distance_m": round(dist, 2),
         "pedometer_steps": walk.pedometer.count if walk.pedometer is not None else None,
         "step_times_s": [round(float(x), 4) for x in r.times_s],
+        "repairs": [vars(x) for x in walk.repairs],
     }
     if args.json:
         print(json.dumps(out))
         return 0
-    print(f"{walk.source}\n  method {r.method}: {r.count} steps")
+    print(f"{walk.source}\n  {repairs_line(walk.repairs)}\n  method {r.method}: {r.count} steps")
     cad = f"{r.cadence_hz:.3f} Hz ({60 * r.cadence_hz:.1f} steps/min)" if np.isfinite(r.cadence_hz) else "-"
     print(f"  cadence {cad}, walking {r.walking_time_s:.1f} s in {len(r.walking)} segment(s)")
     kk = f", K = {k:.3f}" if k is not None else ""
-    print(f"  step length {model}{kk}: mean {mean_len:.3f} m")
+    print(f"  step length {model}{kk}: mean {mean_len:.3f} m" if r.count else f"  step length {model}{kk}: no steps")
     print(f"  distance {dist:.1f} m")
     if walk.pedometer is not None:
         print(f"  phone pedometer: {walk.pedometer.count} steps")

@@ -3,7 +3,9 @@
 ``--gps-outage START_S:END_S`` (repeatable, several per flag) withholds the GPS fixes in those
 spans (seconds from the log's first sample) from the fusion. ``--json`` prints one object with
 ``method``, ``distance_m`` and ``track``, a list of ``[t_s, lat, lon]`` (empty when the log has no
-GPS fix to put the track on the earth; ``track_enu`` then holds ``[t_s, east_m, north_m]``).
+GPS fix to put the track on the earth; ``track_enu`` then holds ``[t_s, east_m, north_m]``),
+``origin`` (the local plane's, the first GPS fix; with ``--trim-start/--trim-end`` the first point
+shown instead, so the hidden start is not given away) and ``repairs`` (what the reader changed).
 """
 from __future__ import annotations
 
@@ -35,9 +37,9 @@ def register(sub) -> None:
 
     p = sub.add_parser("track", help="trajectory of a walk: gyro dead reckoning, the thesis' fusion or the EKF")
     p.add_argument("log", help="log file, zip or folder")
-    p.add_argument("--method", choices=("pdr", "thesis", "ekf"), default="ekf",
+    p.add_argument("--method", choices=("pdr", "thesis", "ekf", "default"), default="ekf",
                    help="pdr: gyro + steps only; thesis: the thesis' fusion (GPS speed, phone heading, "
-                        "alpha 0.8); ekf: extended Kalman filter (default)")
+                        "alpha 0.8); ekf: extended Kalman filter (default; 'default' is the same)")
     p.add_argument("--gyro-calibration", type=Path, metavar="F", help="log of the phone lying still (gyro bias)")
     p.add_argument("--compass-calibration", type=Path, metavar="F",
                    help="log of the phone waved in a figure eight (magnetometer calibration)")
@@ -52,34 +54,49 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _load_cal(path, what: str, stream: str):
-    from ..ingest import load
+def _load_cal(path, role: str):
+    from ..calibration import CalibrationError, load_calibration
 
-    if path is None:
-        return None
-    w = load(path)
-    if getattr(w, stream) is None:
-        raise UserError(f"{path}: the {what} log has no {stream} stream")
-    return w
+    try:
+        c = load_calibration(path, role)
+    except CalibrationError as e:
+        raise UserError(str(e)) from None
+    return None if c is None else c.walk
+
+
+def _check_outages(outages, walk, log) -> None:
+    """Refuse a ``--gps-outage`` that starts after the log has ended (it would withhold nothing)."""
+    ends = [s.t[-1] for s in (walk.accel, walk.gyro, walk.gps) if s is not None and len(s)]
+    end = float(max(ends))
+    for a, b in outages:
+        if a >= end:
+            raise UserError(f"--gps-outage {a:g}:{b:g} starts after the end of {log} ({end:.1f} s from its first "
+                            "sample): it would withhold nothing")
 
 
 def run(args) -> int:
     from .. import export, fusion, maps
     from ..ingest import load
     from ..pipeline import trim_track
+    from . import repairs_line
+    from ._options import method_name
 
+    method = method_name(args.method)
     walk = load(args.log)
     if walk.gyro is None or len(walk.gyro) < 2:
         raise UserError(f"{args.log}: the log has no gyroscope stream, so no track can be dead-reckoned")
-    gcal = _load_cal(args.gyro_calibration, "gyro calibration", "gyro")
-    ccal = _load_cal(args.compass_calibration, "compass calibration", "mag")
+    _check_outages(args.gps_outage, walk, args.log)
+    gcal = _load_cal(args.gyro_calibration, "gyro_calibration")
+    ccal = _load_cal(args.compass_calibration, "compass_calibration")
     try:
-        res = fusion.run_track(walk, args.method, gcal, ccal, gps_outages=args.gps_outage)
-    except ValueError as e:
-        raise UserError(f"{args.log}: {e}") from None
+        res = fusion.run_track(walk, method, gcal, ccal, gps_outages=args.gps_outage)
+    except ValueError as e:  # e.g. too short: the message names the log (walk.source) already
+        msg = str(e)
+        raise UserError(msg if walk.source in msg or str(args.log) in msg else f"{args.log}: {msg}") from None
     tr = res.track
     title = args.title if args.title is not None else Path(args.log).name
     wants_geo = args.map or args.geojson or args.gpx
+    trimmed = bool(args.trim_start or args.trim_end)
     if res.lat is None:
         if wants_geo:
             raise UserError(f"{args.log}: the log has no GPS fix, so the track cannot be put on a map or "
@@ -87,28 +104,38 @@ def run(args) -> int:
         shown = None
     else:
         shown = trim_track(res.lat, res.lon, tr.t, args.trim_start, args.trim_end)
-    label = tr.label or args.method
+        if trimmed and not shown.keep.any() and wants_geo:
+            raise UserError(f"--trim-start {args.trim_start:g} and --trim-end {args.trim_end:g} hide the whole "
+                            f"track ({shown.length_m:.0f} m of path): nothing to write; trim less")
+    label = tr.label or method
     if shown is not None:
         layers = {label: (shown.lat, shown.lon, shown.t)}
         if args.geojson:
-            export.write_geojson(args.geojson, layers, {"method": args.method, "source": str(args.log)})
+            export.write_geojson(args.geojson, layers, {"method": method, "source": str(args.log)})
         if args.gpx:
             export.write_gpx(args.gpx, layers, start_utc=walk.meta.start_utc, name=title)
         if args.map:
             gps = walk.gps if walk.gps is not None and len(walk.gps) else None
-            if gps is not None and (args.trim_start or args.trim_end):
+            if gps is not None and trimmed:
                 g = trim_track(gps.lat, gps.lon, gps.t, args.trim_start, args.trim_end)
                 gps = gps.select(g.keep)
-            note = f"method {args.method}"
+            note = f"method {method}"
             if args.gps_outage:
                 note += "; GPS withheld " + ", ".join(f"{a:g}-{b:g} s" for a, b in args.gps_outage)
             maps.save_map(maps.walk_map(title, gps=gps, tracks={label: (shown.lat, shown.lon)}, note=note), args.map)
     if args.json:
-        out = {"method": args.method, "label": label, "distance_m": round(float(res.distance_m), 3),
+        # With a trim the plane's origin (the first GPS fix) is the hidden start itself: the first
+        # point shown stands in for it, or none when nothing is shown.
+        if shown is not None and trimmed:
+            origin = [float(shown.lat[0]), float(shown.lon[0])] if len(shown.lat) else None
+        else:
+            origin = list(tr.origin) if tr.origin else None
+        out = {"method": method, "label": label, "distance_m": round(float(res.distance_m), 3),
                "points": int(len(tr)), "georeferenced": res.lat is not None,
-               "origin": list(tr.origin) if tr.origin else None,
+               "origin": origin,
                "track": ([[round(float(t), 3), round(float(a), 7), round(float(b), 7)]
                           for t, a, b in zip(shown.t, shown.lat, shown.lon)] if shown is not None else []),
+               "repairs": [vars(r) for r in walk.repairs],
                "details": _jsonable(res.details)}
         if res.lat is None:
             out["track_enu"] = [[round(float(t), 3), round(float(e), 3), round(float(n), 3)]
@@ -116,14 +143,20 @@ def run(args) -> int:
         print(json.dumps(out))
         return 0
     print(f"{args.log}: {label}, {res.distance_m:.1f} m over {tr.t[-1] - tr.t[0]:.1f} s, {len(tr)} points")
+    print(f"  {repairs_line(walk.repairs)}")
     d = res.details
-    print(f"  steps {d.get('steps')}, GPS fixes {d.get('gps_fixes')} ({d.get('gps_withheld')} withheld), "
-          f"gyro bias from {d.get('gyro_bias_source')}, initial heading {d.get('initial_heading_deg'):.1f} deg "
-          f"({d.get('initial_heading_source')})")
-    if args.method == "ekf":
+    print(f"  steps {d.get('steps')} ({d.get('steps_method')}), GPS fixes {d.get('gps_fixes')} "
+          f"({d.get('gps_withheld')} withheld), gyro bias from {d.get('gyro_bias_source')}, initial heading "
+          f"{d.get('initial_heading_deg'):.1f} deg ({d.get('initial_heading_source')})")
+    if method == "thesis":
+        print(f"  speed: {d.get('speed')}")
+    if method == "ekf":
         print(f"  EKF: {d['gps_used']} GPS updates ({d['gps_rejected']} rejected), {d['compass_used']} compass "
               f"updates ({d['compass_rejected']} rejected), final gyro bias {d['final_gyro_bias_rad_s']:+.4f} rad/s, "
               f"step scale {d['final_step_scale']:.3f}")
+    if shown is not None and trimmed:
+        print(f"  trimmed {shown.hidden_start_m:.0f} m / {shown.hidden_end_m:.0f} m: shown {int(shown.keep.sum())} "
+              f"of {len(tr)} points")
     for n in d.get("notes", []) + d.get("thesis_notes", []):
         print(f"  note: {n}")
     for what in ("map", "geojson", "gpx"):

@@ -352,3 +352,17 @@ def test_low_passed_accel_attitude_removes_the_steps_and_keeps_the_tilt():
     assert "low-passed" in slow.source
     c = A.compare_tilt(raw, slow)
     assert c["tilt_angle_p95_deg"] >= c["tilt_angle_median_deg"] > 0
+
+
+def test_stillness_search_on_a_log_shorter_than_its_window_warns_of_nothing():
+    import warnings
+
+    from walktraj.attitude import gyro_bias_from_stillness
+
+    t = np.arange(6) * 0.05
+    w = Walk(source="short.csv", meta=Metadata(format="test"), accel=Accelerometer(t, np.tile([0.0, 0.0, 9.81], (6, 1))),
+             gyro=Gyroscope(t, np.zeros((6, 3))))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb = gyro_bias_from_stillness(w)
+    assert sb.n_samples == 0 and np.isnan(sb.bias_rad_s).all()

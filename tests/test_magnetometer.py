@@ -596,3 +596,12 @@ def test_difference_table_says_what_the_thesis_calibration_was_fitted_on():
     table = plots.difference_table(rows)
     assert table.loc[("w", mg.METHODS["thesis"]), "fitted on"] == "the walk, no coverage check"
     assert "fitted on" in plots.difference_table([]).columns
+
+
+def test_compass_on_a_few_magnetometer_samples_says_how_many():
+    t = np.arange(5) * 0.1
+    w = Walk(source="few.csv", meta=Metadata(format="test"),
+             accel=Accelerometer(t, np.tile([0.0, 0.0, 9.81], (5, 1))),
+             mag=Magnetometer(t, np.tile([20.0, 0.0, -40.0], (5, 1)), calibrated=True))
+    with pytest.raises(ValueError, match=r"few\.csv: too short: 5 magnetometer samples; at least 10"):
+        mg.compass_heading(w)

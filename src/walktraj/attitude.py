@@ -225,8 +225,11 @@ def gyro_bias_from_stillness(walk, window_s: float = 1.0, accel_std_max: float =
     g = walk.gyro.xyz[keep]
     bias = g.mean(axis=0) if n else np.full(3, np.nan)
     std = g.std(axis=0) if n else np.full(3, np.nan)
+    # the quietest moment, for the report (NaN when the log is shorter than one window)
+    quiet = np.isfinite(sa).any() and np.isfinite(sg).any()
     return StillnessBias(bias, std, intervals, n, window_s, accel_std_max, gyro_std_max, min_still_s,
-                         float(np.nanmin(sa)), float(np.nanmin(sg)), float(ta[np.nanargmin(sa)]))
+                         float(np.nanmin(sa)) if quiet else float("nan"), float(np.nanmin(sg)) if quiet else float("nan"),
+                         float(ta[np.nanargmin(sa)]) if quiet else float("nan"))
 
 
 # --------------------------------------------------------------------------------------------

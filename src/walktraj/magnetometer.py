@@ -1104,8 +1104,10 @@ def compass_heading(walk, calibration_walk=None, method: str = "default") -> Com
     """
     if method not in ("default", "thesis", "raw"):
         raise ValueError(f"method must be 'default', 'thesis' or 'raw', not {method!r}")
-    if walk.mag is None or len(walk.mag) < 10:
+    if walk.mag is None:
         raise ValueError(f"{walk.source}: the log has no magnetometer stream")
+    if len(walk.mag) < 10:
+        raise ValueError(f"{walk.source}: too short: {len(walk.mag)} magnetometer samples; at least 10 are needed")
     t = walk.mag.t
     xyz = walk.mag.xyz
     model, model_note = walk_model_field(walk)

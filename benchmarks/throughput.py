@@ -84,12 +84,15 @@ def machine() -> dict:
 
 
 def git_commit() -> str:
-    """The work tree's commit, with "+changes" if tracked files differ from it ("" outside git)."""
+    """The work tree's commit, with "+changes" if tracked files differ from it ("" outside git).
+
+    The benchmark's own results (``benchmarks/results/``, which ``--save`` rewrites) do not count.
+    """
     try:
         head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
                               check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
-                               capture_output=True, text=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+                                ":(exclude)benchmarks/results"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
         return head + ("+changes" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
         return ""

@@ -272,8 +272,8 @@ def evaluate_real(walk, truth: dict, walk_id: str, gyro_calibration=None, compas
     * the track, for a walk with good GPS: RMSE and maximum distance from fixes withheld in blocks
       (:func:`withheld_track_errors`), each method run without them, raw GPS interpolated across;
     * the end of GPS outages, for a walk with good GPS: fixes withheld over :data:`REAL_OUTAGE_S` windows
-      (:func:`walktraj.fusion.outage_evaluation`), the error against the withheld fix (itself a few
-      metres off: a reference, not truth).
+      (:func:`walktraj.fusion.outage_evaluation`), the error of each method's position against the
+      withheld fix (itself a few metres off: a reference, not truth).
 
     Returns
     -------
@@ -314,11 +314,13 @@ def evaluate_real(walk, truth: dict, walk_id: str, gyro_calibration=None, compas
         for method, metric, value in withheld_track_errors(walk, src):
             add(method, metric, value, "m", f"fixes withheld in {WITHHELD_BLOCK_S:g} s blocks")
         out = fusion.outage_evaluation(src, durations=(REAL_OUTAGE_S,), walk_id=walk_id)
-        names = {"EKF": "ours", fusion.THESIS_FINAL.label: "thesis"}
+        # like for like: the EKF on its position, as the thesis' fusion (chapter 5 also scores it
+        # on the fix it predicts, which takes part of the reference's own error out of its score)
+        names = {fusion.EKF_POSITION: "ours", fusion.THESIS_FINAL.label: "thesis"}
         for label, g in out.groupby("method"):
             if label in names:
                 add(names[label], f"{REAL_OUTAGE_S:g} s outage end error (median)", g.error_m.median(), "m",
-                    "withheld GPS fix")
+                    "withheld GPS fix, each method's position")
     return rows
 
 

@@ -62,8 +62,10 @@ def verdict(df: pd.DataFrame, name: str, ekf_label: str = "EKF") -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sims", type=int, default=6, help="number of synthetic walks (default 6)")
-    ap.add_argument("--sim-duration", type=float, default=270.0, help="walking time of each (s)")
+    ap.add_argument("--sims", type=int, default=fusion.OUTAGE_SIM_WALKS,
+                    help=f"number of synthetic walks (default {fusion.OUTAGE_SIM_WALKS}, as chapter 5)")
+    ap.add_argument("--sim-duration", type=float, default=fusion.OUTAGE_SIM_WALK_S,
+                    help=f"walking time of each (s; default {fusion.OUTAGE_SIM_WALK_S:g}, as chapter 5)")
     args = ap.parse_args()
     pd.set_option("display.width", 200)
     out = []

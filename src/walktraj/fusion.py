@@ -1377,6 +1377,10 @@ OUTAGE_MARGIN_S = 20.0
 #: The Chapter 5 target: the EKF's median error at the end of 60 s outages at most this fraction
 #: of the thesis fusion's (its final run).
 OUTAGE_RATIO_TARGET = 0.5
+#: The synthetic walks Chapter 5 and ``benchmarks/gps_outage.py`` score outages on against the
+#: truth: this many walks of :func:`walktraj.simulate.suite`, of about this much walking (s) each.
+OUTAGE_SIM_WALKS = 6
+OUTAGE_SIM_WALK_S = 270.0
 #: Method label of the EKF scored on its position against a withheld fix (``"EKF"`` is scored on
 #: the fix it predicts there: position plus its estimate of the fix's correlated error).
 EKF_POSITION = "EKF, its position"

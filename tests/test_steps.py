@@ -230,6 +230,23 @@ def test_gps_displacement_over_speed_is_one_when_they_agree_and_shows_a_low_spee
     assert np.isnan(steps.gps_displacement_over_speed(with_gps(walk, 1.5, acc_m=35.0), (10.0,))[10.0])
 
 
+def test_white_noise_displacement_ratio_predicts_the_ratio_white_noise_makes():
+    walk, _ = synthetic_walk(20, 2.0, bouts=((0.0, 200.0),), duration_s=201.0, seed=11)
+    walk = with_gps(walk, speed_mps=1.0)
+    assert np.allclose(list(steps.white_noise_displacement_ratio(walk, 0.0, (5.0, 10.0)).values()), 1.0)
+    sigma = 1.0
+    rng = np.random.default_rng(3)
+    lat0 = float(walk.gps.lat[0])
+    walk.gps.lat = walk.gps.lat + np.degrees(rng.normal(0, sigma, len(walk.gps.t)) / 6_356_752.0)
+    walk.gps.lon = walk.gps.lon + np.degrees(rng.normal(0, sigma, len(walk.gps.t))
+                                             / (6_378_137.0 * np.cos(np.radians(lat0))))
+    seen = steps.gps_displacement_over_speed(walk, (5.0, 10.0))
+    expected = steps.white_noise_displacement_ratio(walk, sigma, (5.0, 10.0))
+    assert expected[5.0] > expected[10.0] > 1.0
+    for w in (5.0, 10.0):
+        assert np.isclose(seen[w], expected[w], rtol=0.03)
+
+
 def test_one_step_matching_tolerance_for_every_chapter():
     import inspect
 

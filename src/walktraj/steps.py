@@ -769,8 +769,17 @@ def gps_displacement_over_speed(walk: Walk, windows_s=(10.0, 30.0, 60.0),
         ``W`` -> summed displacement / summed integrated speed; NaN when no window fits (or the
         walk has no GPS speed).
     """
+    out = {}
+    for w, (disp, along) in _gps_window_pairs(walk, windows_s, max_acc_m).items():
+        out[w] = float(np.sum(disp) / np.sum(along)) if np.sum(along) > 0 else float("nan")
+    return out
+
+
+def _gps_window_pairs(walk: Walk, windows_s, max_acc_m: float) -> dict[float, tuple[np.ndarray, np.ndarray]]:
+    """``W`` -> (displacement, integrated speed) of every pair of good fixes ``W`` s apart (m)."""
+    empty = (np.zeros(0), np.zeros(0))
+    out = {float(w): empty for w in windows_s}
     g = walk.gps
-    out = {float(w): float("nan") for w in windows_s}
     if g is None or len(g) < 3:
         return out
     spd, acc = np.asarray(g.speed_mps, dtype=float), np.asarray(g.h_acc_m, dtype=float)
@@ -782,17 +791,56 @@ def gps_displacement_over_speed(walk: Walk, windows_s=(10.0, 30.0, 60.0),
     e, n = LocalPlane(float(g.lat[ok][0]), float(g.lon[ok][0])).to_enu(g.lat[ok], g.lon[ok])
     runs = np.split(np.arange(len(t)), np.flatnonzero(np.diff(t) > MAX_SPEED_GAP_S) + 1)
     for w in out:
-        disp = along = 0.0
+        disp, along = [], []
         for idx in runs:  # a few runs of fixes per walk
             tt = t[idx]
             cum = np.concatenate([[0.0], np.cumsum(0.5 * (v[idx][1:] + v[idx][:-1]) * np.diff(tt))])
             j = np.searchsorted(tt, tt + w - 1e-6)  # the first fix at least w after each one
             i = np.flatnonzero(j < len(tt))
             j = j[i]
-            disp += float(np.sum(np.hypot(e[idx][j] - e[idx][i], n[idx][j] - n[idx][i])))
-            along += float(np.sum(cum[j] - cum[i]))
-        if along > 0:
-            out[w] = disp / along
+            disp.append(np.hypot(e[idx][j] - e[idx][i], n[idx][j] - n[idx][i]))
+            along.append(cum[j] - cum[i])
+        out[w] = (np.concatenate(disp), np.concatenate(along))
+    return out
+
+
+def _rice_mean(nu, sd):
+    """Mean length of a 2-D vector of length ``nu`` plus Gaussian noise of per-axis sigma ``sd``."""
+    from scipy.special import i0e, i1e
+
+    nu = np.asarray(nu, dtype=float)
+    if sd <= 0:
+        return nu
+    q = nu ** 2 / (4.0 * sd ** 2)  # half of nu^2 / (2 sd^2)
+    return sd * np.sqrt(np.pi / 2.0) * ((1.0 + 2.0 * q) * i0e(q) + 2.0 * q * i1e(q))
+
+
+def white_noise_displacement_ratio(walk: Walk, white_sd_m: float, windows_s=(10.0, 30.0, 60.0),
+                                   max_acc_m: float = GOOD_GPS_ACC_M) -> dict[float, float]:
+    """The ratio :func:`gps_displacement_over_speed` would show from white GPS noise alone.
+
+    Two fixes' independent errors of per-axis sigma ``white_sd_m`` add a 2-D Gaussian of per-axis
+    sigma ``sqrt(2) sigma`` to their displacement: ``4 sigma^2`` to its mean square, and to its
+    mean length (a Rice distribution's mean) about ``sigma^2 / s`` for a true length ``s`` well
+    above sigma. If the speed were right and every window straight, a pair whose speed integrates
+    to ``s`` would show a mean displacement of that Rice mean; summed over the same pairs as
+    :func:`gps_displacement_over_speed` and divided by the summed ``s``, that is the ratio white
+    noise alone explains (1 for no noise; NaN where no window fits).
+
+    Parameters
+    ----------
+    walk : Walk
+    white_sd_m : float
+        Per-axis sigma (m) of the white part of the GPS error (e.g. ``fusion.gps_white_sd``).
+    windows_s : sequence of float
+        Window lengths ``W`` (s).
+    max_acc_m : float
+        Largest stated horizontal accuracy (m) of a fix used.
+    """
+    out = {}
+    for w, (_, along) in _gps_window_pairs(walk, windows_s, max_acc_m).items():
+        tot = float(np.sum(along))
+        out[w] = float(np.sum(_rice_mean(along, np.sqrt(2.0) * white_sd_m)) / tot) if tot > 0 else float("nan")
     return out
 
 

@@ -448,9 +448,10 @@ def drop_nan_rows(xyz: np.ndarray, t: np.ndarray, stream: str, repairs: list[Rep
         When given, a stream left with no row raises :class:`LogFormatError` naming it.
     """
     bad = ~np.isfinite(xyz).all(axis=1)
-    if bad.any():
-        repairs.append(Repair(stream, "missing-value", int(bad.sum()),
-                              "rows with an empty or invalid axis value dropped"))
+    if not bad.any():  # the usual case: no copy
+        return xyz, t
+    repairs.append(Repair(stream, "missing-value", int(bad.sum()),
+                          "rows with an empty or invalid axis value dropped"))
     if path is not None and bad.all():
         raise LogFormatError(path, f"stream {stream!r} has no row with all three axes filled")
     return xyz[~bad], t[~bad]

@@ -260,6 +260,14 @@ def test_ahrs_on_sensorlogger_walk_nears_phone_tilt_when_trusting_the_gyro():
     assert low < default / 2
 
 
+def test_ahrs_defaults_are_the_package_constants_the_book_quotes():
+    import inspect
+
+    params = inspect.signature(A.ahrs).parameters
+    assert params["gain"].default == A.AHRS_GAIN
+    assert params["acceleration_rejection_deg"].default == A.AHRS_REJECTION_DEG
+
+
 def _sim_walk(tmp_path, wobble_deg):
     import walktraj
     from walktraj import simulate

@@ -461,7 +461,13 @@ def _quat_to_matrix(q: np.ndarray) -> np.ndarray:
     ], 1)
 
 
-def ahrs(walk, gain: float = 0.5, bias_rad_s=None, acceleration_rejection_deg: float = 0.0,
+#: Default weight of the accelerometer correction in :func:`ahrs` (imufusion's gain).
+AHRS_GAIN = 0.5
+#: Default acceleration rejection of :func:`ahrs` (degrees; 0: off).
+AHRS_REJECTION_DEG = 0.0
+
+
+def ahrs(walk, gain: float = AHRS_GAIN, bias_rad_s=None, acceleration_rejection_deg: float = AHRS_REJECTION_DEG,
          rejection_timeout_s: float = 5.0) -> AttitudeEstimate:
     """Attitude from gyro + accelerometer with the Madgwick-Fusion AHRS (``imufusion``), no magnetometer.
 
@@ -470,7 +476,9 @@ def ahrs(walk, gain: float = 0.5, bias_rad_s=None, acceleration_rejection_deg: f
     accelerometer sample. Acceleration rejection is off by default: walking in the hand keeps the
     accelerometer's direction more than 10 degrees off gravity much of the time, and with rejection
     on, the filter coasts on the (biased) gyro: on the thesis walk its tilt then strays further
-    from the accelerometer's slow gravity direction (chapter 2 measures it).
+    from the accelerometer's slow gravity direction. That reference favours no rejection by
+    construction; against a phone's own attitude (the Sensor Logger walk) rejection is closer.
+    The default is a choice, not a result: chapter 2 measures its cost on each walk.
 
     The update is a Python loop over samples calling imufusion's C code (a recursive filter numpy
     cannot express), one update per accelerometer sample (17 Hz for the 2015 logs, 100 Hz for the

@@ -752,7 +752,8 @@ def gps_displacement_over_speed(walk: Walk, windows_s=(10.0, 30.0, 60.0),
     distance (displacement) is summed, and so is the speed integrated over the same fixes
     (trapezoids). A straight line is never longer than the path walked between its ends, so a
     ratio above 1 says the speed integrates to less than the positions move: one of the two is
-    off (the position error's own share is small over windows shorter than its correlation time).
+    off, or the fixes' own error lengthens the lines (its white part does, by
+    :func:`white_noise_displacement_ratio`; its slow part hardly changes over a short window).
     Over longer windows turns shorten the displacement, so the ratio falls with ``W``.
 
     Parameters

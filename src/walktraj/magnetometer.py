@@ -1303,14 +1303,20 @@ def calibration_vs_platform(walk, ch: CompassHeading, t_platform: np.ndarray, xy
     -------
     dict with ``median_abs_diff_deg``, ``p95_abs_diff_deg``, ``n``.
     """
+    return _vs_platform_field(walk, t_platform, xyz_platform, ch.t, ch.magnetic_deg, np.ones(len(ch.t), bool))
+
+
+def _vs_platform_field(walk, t_platform, xyz_platform, t_s, heading_deg, keep) -> dict:
+    """|heading - the platform field's tilt-compensated heading| (degrees) at ``t_s[keep]`` inside
+    the platform field's time span: median, 95th percentile and count."""
     ok = finite_rows(xyz_platform)
     tp, xp = np.asarray(t_platform, dtype=float)[ok], np.asarray(xyz_platform, dtype=float)[ok]
-    inside = (ch.t >= tp[0]) & (ch.t <= tp[-1])
-    t = ch.t[inside]
+    sel = keep & (t_s >= tp[0]) & (t_s <= tp[-1])
+    t = t_s[sel]
     plat = np.column_stack([np.interp(t, tp, xp[:, k]) for k in range(3)])
     up, _ = tilt_up(walk, t)
-    d = np.abs(angdiff(ch.magnetic_deg[inside], heading_from_field(plat, up)))
-    return {"n": int(inside.sum()), "median_abs_diff_deg": float(np.median(d)),
+    d = np.abs(angdiff(heading_deg[sel], heading_from_field(plat, up)))
+    return {"n": int(sel.sum()), "median_abs_diff_deg": float(np.median(d)),
             "p95_abs_diff_deg": float(np.percentile(d, 95))}
 
 
@@ -1335,13 +1341,5 @@ def platform_field_vs_log_heading(walk, t_platform: np.ndarray, xyz_platform: np
     -------
     dict with ``median_abs_diff_deg``, ``p95_abs_diff_deg`` (degrees) and ``n``.
     """
-    ok = finite_rows(xyz_platform)
-    tp, xp = np.asarray(t_platform, dtype=float)[ok], np.asarray(xyz_platform, dtype=float)[ok]
     h = walk.heading
-    keep = np.isfinite(h.magnetic_deg) & (h.t >= tp[0]) & (h.t <= tp[-1])
-    t = h.t[keep]
-    plat = np.column_stack([np.interp(t, tp, xp[:, k]) for k in range(3)])
-    up, _ = tilt_up(walk, t)
-    d = np.abs(angdiff(heading_from_field(plat, up), h.magnetic_deg[keep]))
-    return {"n": int(keep.sum()), "median_abs_diff_deg": float(np.median(d)),
-            "p95_abs_diff_deg": float(np.percentile(d, 95))}
+    return _vs_platform_field(walk, t_platform, xyz_platform, h.t, h.magnetic_deg, np.isfinite(h.magnetic_deg))

@@ -553,3 +553,36 @@ def test_withholding_fixes_refits_the_step_length_without_them():
     assert np.allclose(sw.step_lengths_m, steps.weinberg(src.steps.amplitude_mps2, fit.k), rtol=1e-12)
     assert not np.allclose(sw.step_lengths_m, src.step_lengths_m, rtol=1e-4)  # those fixes did count
     assert fusion.withhold_fixes(src, []) is src
+
+
+def test_a_gap_in_the_recording_turns_no_heading_and_the_filter_recovers_after_it():
+    """Every stream shifted 600 s on from t = 100 s (the log paused): nothing is integrated across
+    the gap (a trapezoid would turn the heading by the rate at its ends times 600 s), and the EKF
+    takes every fix after it (its motion there is unknown, not assumed)."""
+    import dataclasses
+
+    from walktraj import simulate
+
+    cfg = simulate.suite(1, duration_s=200.0, outage_s=1.0)[0].with_(gps_outages=())
+    sim = simulate.simulate_walk(cfg)
+    w = sim.walk()
+
+    def shift(s):
+        if s is None:
+            return None
+        t = s.t.copy()
+        t[t > 100.0] += 600.0
+        return dataclasses.replace(s, t=t)
+
+    wg = dataclasses.replace(w, **{n: shift(getattr(w, n)) for n in ("accel", "gyro", "mag", "heading", "gps", "pedometer", "attitude")})
+    gc = simulate.simulate_calibration(cfg, "gyro_calibration").walk()
+    src = fusion.prepare(wg, gc, thesis=False)
+    i = np.searchsorted(src.t_gyro, 100.0, side="right")
+    assert abs(src.cum_h[i] - src.cum_h[i - 1]) < 0.05  # no turn across the gap
+    assert any("did not record over 100" in n for n in src.notes)
+    r = fusion.run_ekf(src)
+    inside = (src.gps_t >= src.t_gyro[0]) & (src.gps_t <= src.t_gyro[-1])
+    assert r.gps_rejected == 0 and r.gps_used == inside.sum()
+    after = np.flatnonzero(src.gps_t > 710.0)
+    e, n = r.track().at(src.gps_t[after])
+    assert np.median(np.hypot(e - src.gps_e[after], n - src.gps_n[after])) < 8.0  # at the GPS's own scatter

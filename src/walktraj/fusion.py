@@ -431,6 +431,13 @@ class EKFInputs:
     gps_white_sd : float
         Per-axis sigma (m) of the white part of the GPS error, measured on the walk
         (:func:`gps_white_sd`); NaN: ``EKFNoise.gps_white_frac`` of the reported variance.
+    gap_s : ndarray, shape (k,), optional
+        Time (s) since the previous event that the gyroscope did not record (a gap in the log):
+        no gyro bias accrues there, and the walker's motion is unknown (see
+        :data:`WALK_SPEED_MAX_MPS`). None: no gap.
+    gap_len_s : ndarray, shape (k,), optional
+        Length (s) of the whole gap that ``gap_s`` belongs to (a gap spans several events: each
+        adds its share of the gap's uncertainty).
     """
 
     t: np.ndarray
@@ -446,6 +453,8 @@ class EKFInputs:
     e0: float = 0.0
     n0: float = 0.0
     gps_white_sd: float = float("nan")
+    gap_s: np.ndarray | None = None
+    gap_len_s: np.ndarray | None = None
 
 
 @dataclass
@@ -484,6 +493,12 @@ class EKFResult:
     def track(self, label: str = "EKF", origin=None) -> Track:
         return Track(self.t, self.x[:, 0], self.x[:, 1], label, origin)
 
+
+#: Across a gap in the recording the walker may have gone anywhere within this speed (m/s, a brisk
+#: walk) times the gap, and turned any way: the EKF's position and heading spreads grow so.
+WALK_SPEED_MAX_MPS = 2.0
+#: ... and turned at most this fast (rad/s: a U-turn in a second); past a few seconds, any way.
+WALK_TURN_MAX_RAD_S = math.pi
 
 #: Indices of the state: east, north (m), heading (rad), gyro bias (rad/s), step scale, GPS
 #: error east, north (m), compass offset (rad).
@@ -568,6 +583,9 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
     fix = (np.isfinite(inp.gps_e[sl]) & ~np.asarray(inp.gps_withheld[sl], dtype=bool)).tolist()
     ge_all, gn_all, gsd_all = inp.gps_e[sl].tolist(), inp.gps_n[sl].tolist(), inp.gps_sd[sl].tolist()
     comp_all = inp.compass_rad[sl].tolist()
+    gap_all = inp.gap_s[sl].tolist() if inp.gap_s is not None else [0.0] * n_out
+    gap_len_all = inp.gap_len_s[sl].tolist() if inp.gap_s is not None else gap_all
+    v_gap2 = WALK_SPEED_MAX_MPS ** 2 / 2.0  # per axis, for a uniformly random direction
     t_prev = float(inp.t[i_start - 1] if i_start > 0 else inp.t[0])
     for j in range(n_out):
         tk = t_all[j]
@@ -575,9 +593,11 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
         t_prev = tk
         d = d_all[j]
         dh = dh_all[j]
+        gap = gap_all[j]
+        dti = dt - gap  # the time the gyro integrated (its bias accrues only then)
         # --- predict
         e, nn, h, b, s, ge, gn, co = x.tolist()
-        dth = dh - b * dt
+        dth = dh - b * dti
         hm = h + 0.5 * dth
         sh, ch = math.sin(hm), math.cos(hm)
         # the GPS error decays towards zero with its correlation time (first-order Gauss-Markov)
@@ -585,18 +605,28 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
         sd_ = s * d
         x = np.array([e + sd_ * sh, nn + sd_ * ch, h + dth, b, s, phi * ge, phi * gn, co])
         F[0, 2] = sd_ * ch
-        F[0, 3] = -0.5 * dt * sd_ * ch
+        F[0, 3] = -0.5 * dti * sd_ * ch
         F[0, 4] = d * sh
         F[1, 2] = -sd_ * sh
-        F[1, 3] = 0.5 * dt * sd_ * sh
+        F[1, 3] = 0.5 * dti * sd_ * sh
         F[1, 4] = d * ch
-        F[2, 3] = -dt
+        F[2, 3] = -dti
         F[5, 5] = F[6, 6] = phi
         var_d = (step_frac * d) ** 2
         Q[0, 0] = var_d * sh * sh + q_p * dt
         Q[1, 1] = var_d * ch * ch + q_p * dt
         Q[0, 1] = Q[1, 0] = var_d * sh * ch
         Q[2, 2] = q_h * dt + (turn_frac * dh) ** 2
+        if gap > 0.0:
+            # unrecorded: anywhere within a walk's reach of where it began, turned by up to the
+            # fastest turn times the gap (any way, past a second). Each event in a gap of length L
+            # adds its share gap / L, so the gap as a whole adds (v L)^2 / 2 per axis (a uniformly
+            # random direction) and (min(w L, pi))^2 / 3 (a uniformly random turn).
+            glen = max(gap_len_all[j], gap)
+            share = gap / glen
+            Q[0, 0] += v_gap2 * glen * glen * share
+            Q[1, 1] += v_gap2 * glen * glen * share
+            Q[2, 2] += min(WALK_TURN_MAX_RAD_S * glen, math.pi) ** 2 / 3.0 * share
         Q[3, 3] = q_b * dt
         Q[4, 4] = q_s * dt
         Q[5, 5] = Q[6, 6] = sig_g ** 2 * (1.0 - phi * phi)
@@ -741,10 +771,39 @@ def vertical_rate(walk, bias_xyz=None) -> tuple[np.ndarray, np.ndarray]:
 
 
 def cumulative_heading(t_s, rate_rad_s) -> np.ndarray:
-    """Integral (rad) of a rate (rad/s) from the first sample, trapezoid rule on the real intervals."""
-    from scipy.integrate import cumulative_trapezoid
+    """Integral (rad) of a rate (rad/s) from the first sample, trapezoid rule on the real intervals.
 
-    return cumulative_trapezoid(np.asarray(rate_rad_s, dtype=float), np.asarray(t_s, dtype=float), initial=0.0)
+    Nothing is integrated across a gap in the recording (:func:`walktraj.walk.gap_mask`): the
+    rates at its two ends say nothing about the turns in between, and a trapezoid over a 900 s
+    pause would turn the heading by whatever bias the two samples carry, times 900 s.
+    """
+    from .walk import gap_mask
+
+    t = np.asarray(t_s, dtype=float)
+    r = np.asarray(rate_rad_s, dtype=float)
+    inc = 0.5 * (r[1:] + r[:-1]) * np.diff(t)
+    inc[gap_mask(t)] = 0.0
+    return np.concatenate([[0.0], np.cumsum(inc)])
+
+
+def gap_time_at(t_query, t_s) -> np.ndarray:
+    """Total time (s) spent in recording gaps of a stream sampled at ``t_s`` up to each ``t_query``.
+
+    Piecewise linear: flat while the stream records, slope 1 inside its gaps
+    (:func:`walktraj.walk.gap_mask`); the difference between two query times is the gap time
+    between them.
+    """
+    from .walk import gap_mask
+
+    t = np.asarray(t_s, dtype=float)
+    g = np.flatnonzero(gap_mask(t))
+    if not len(g):
+        return np.zeros(np.shape(t_query))
+    a, b = t[g], t[g + 1]
+    before = np.concatenate([[0.0], np.cumsum(b - a)[:-1]])
+    knots_t = np.column_stack([a, b]).ravel()
+    knots_g = np.column_stack([before, before + (b - a)]).ravel()
+    return np.interp(t_query, knots_t, knots_g, left=0.0, right=float(knots_g[-1]))
 
 
 def gyro_bias(walk, gyro_calibration=None) -> tuple[np.ndarray, str]:
@@ -958,6 +1017,38 @@ def check_long_enough(walk) -> None:
                              f"at least {MIN_LOG_SAMPLES} samples over {MIN_LOG_S:g} s are needed")
 
 
+#: How each note of :func:`coverage_notes` begins (so a report can pick them out of the others).
+COVERAGE_NOTE_STARTS = ("the gyroscope did not record", "no GPS fix over", "the GPS stops")
+
+
+def coverage_notes(walk) -> list[str]:
+    """Notes on where a walk's gyroscope or GPS stops recording: gaps and a GPS that ends early
+    (each starts as one of :data:`COVERAGE_NOTE_STARTS`)."""
+    def spans(gaps):
+        shown = ", ".join(f"{a:.1f}-{b:.1f} s" for a, b in gaps[:3])
+        return shown + (f" and {len(gaps) - 3} more" if len(gaps) > 3 else "")
+
+    notes = []
+    gg = walk.gyro.gaps()
+    if gg:
+        notes.append(f"the gyroscope did not record over {spans(gg)}: no turn is integrated there, and "
+                     "the EKF takes the walker's motion there as unknown")
+    g = walk.gps
+    if g is not None and len(g) >= 3:
+        lost = [(a, b) for a, b in g.gaps() if b - a > GAP_NOTE_S]
+        if lost:
+            notes.append(f"no GPS fix over {spans(lost)}: dead-reckoned there")
+        end, last = float(walk.gyro.t[-1]), float(g.t[-1])
+        if end - last > GAP_NOTE_S:
+            notes.append(f"the GPS stops at {last:.1f} s: the last {end - last:.0f} s are dead-reckoned")
+    return notes
+
+
+#: A GPS gap longer than this (s), or a GPS that ends this long before the log, is reported
+#: (:func:`coverage_notes`).
+GAP_NOTE_S = 10.0
+
+
 def prepare(walk, gyro_calibration=None, compass_calibration=None, thesis: bool = True) -> WalkSources:
     """Compute every source the fusion methods need, once per walk (steps, gyro, compasses, GPS).
 
@@ -999,6 +1090,7 @@ def prepare(walk, gyro_calibration=None, compass_calibration=None, thesis: bool 
     except ValueError as e:  # reported; the thesis' speed then falls back
         notes.append(f"thesis step detector failed: {e}")
     bias, bias_src = gyro_bias(walk, gyro_calibration)
+    notes += coverage_notes(walk)
     tg, rate = vertical_rate(walk, bias)
     cum = cumulative_heading(tg, rate)
     comp = tcomp = None
@@ -1074,8 +1166,18 @@ def ekf_inputs(src: WalkSources, gps_keep=None, compass_rate_hz: float = 1.0) ->
     d_ev, dh_ev = np.r_[0.0, np.diff(D)], np.r_[0.0, np.diff(H)]
     kept = np.isfinite(ge) & ~wh
     white = gps_white_sd(t_ev[kept], ge[kept], gn[kept], *_dead_reckon_events(d_ev, dh_ev, np.radians(src.h0_deg), kept))
+    gap = np.r_[0.0, np.diff(gap_time_at(t_ev, src.t_gyro))]
+    gap_len = None
+    if gap.any():
+        from .walk import gap_mask
+
+        g = np.flatnonzero(gap_mask(src.t_gyro))
+        a, b = src.t_gyro[g], src.t_gyro[g + 1]
+        i = np.clip(np.searchsorted(a, t_ev, side="left") - 1, 0, len(a) - 1)  # the gap begun last
+        gap_len = np.where(gap > 0, np.maximum((b - a)[i], gap), 0.0)
     return EKFInputs(t_ev, d_ev, dh_ev, ge, gn, gsd, wh, cr,
-                     float(np.radians(src.h0_deg)), float(np.radians(src.h0_sd_deg)), e0, n0, white)
+                     float(np.radians(src.h0_deg)), float(np.radians(src.h0_sd_deg)), e0, n0, white,
+                     gap if gap.any() else None, gap_len)
 
 
 def _dead_reckon_events(d_m, dh_rad, h0_rad, sel):

@@ -38,6 +38,26 @@ def _rate(t: np.ndarray) -> float:
     return float(1.0 / np.median(dt)) if len(dt) else float("nan")
 
 
+#: A stream's interval is a gap (the recording paused) when it is longer than this many median
+#: intervals and than GAP_MIN_S seconds.
+GAP_FACTOR = 5.0
+GAP_MIN_S = 0.5
+
+
+def gap_mask(t_s, factor: float = GAP_FACTOR, min_gap_s: float = GAP_MIN_S) -> np.ndarray:
+    """For each interval ``t[i] -> t[i+1]`` (s), whether it is a gap (see :data:`GAP_FACTOR`).
+
+    Returns
+    -------
+    ndarray of bool, shape (n - 1,)
+    """
+    t = np.asarray(t_s, dtype=float)
+    if len(t) < 3:
+        return np.zeros(max(len(t) - 1, 0), dtype=bool)
+    dt = np.diff(t)
+    return dt > max(factor * float(np.median(dt)), min_gap_s)
+
+
 @dataclass
 class Stream:
     """A timestamped stream.
@@ -63,18 +83,16 @@ class Stream:
         """Time from first to last sample (s)."""
         return float(self.t[-1] - self.t[0]) if len(self.t) else 0.0
 
-    def gaps(self, factor: float = 5.0, min_gap_s: float = 0.5) -> list[tuple[float, float]]:
-        """Intervals with no samples: longer than ``factor`` median intervals and ``min_gap_s``.
+    def gaps(self, factor: float = None, min_gap_s: float = None) -> list[tuple[float, float]]:
+        """Intervals with no samples: longer than ``factor`` median intervals and ``min_gap_s``
+        (default :data:`GAP_FACTOR`, :data:`GAP_MIN_S`).
 
         Returns
         -------
         list of (start_s, end_s)
         """
-        if len(self.t) < 3:
-            return []
-        dt = np.diff(self.t)
-        limit = max(factor * float(np.median(dt)), min_gap_s)
-        idx = np.flatnonzero(dt > limit)
+        idx = np.flatnonzero(gap_mask(self.t, GAP_FACTOR if factor is None else factor,
+                                      GAP_MIN_S if min_gap_s is None else min_gap_s))
         return [(float(self.t[i]), float(self.t[i + 1])) for i in idx]
 
     def slice(self, start_s: float, end_s: float):

@@ -5,6 +5,7 @@ from pathlib import Path
 
 from . import UserError
 from ._options import add_processing_options, options_from
+from ..fusion import COVERAGE_NOTE_STARTS
 
 
 def register(sub) -> None:
@@ -66,6 +67,10 @@ def summary_text(res) -> str:
                          f"{tr['trim_end_m']:.0f} m)")
         if tr.get("trim_note"):
             lines.append(f"  note: {tr['trim_note']}")
+        # where the recording has gaps or the GPS stops (fusion.coverage_notes)
+        for n in d.get("notes", []):
+            if n.startswith(COVERAGE_NOTE_STARTS):
+                lines.append(f"  note: {n}")
     for n in res.notes:
         lines.append(f"  skipped {n}")
     if res.removed:

@@ -256,7 +256,7 @@ def test_batch_over_the_mirror_finishes_with_a_report(tmp_path, capsys):
     logs = find_logs(MIRROR)
     report = json.loads((tmp_path / "out" / "batch.json").read_text())
     assert len(report) == len(logs)
-    failed = [r for r in report if not r["ok"]]
+    failed = [r for r in report if not r["ok"] and "unknown log format" not in r["error"]]
     assert rc == (1 if failed else 0)
     for r in report:
         assert r["walk_id"] in out
@@ -593,3 +593,21 @@ def test_fetch_goes_on_after_a_walk_whose_local_file_is_gone(sim, manifest_dir, 
     cap = capsys.readouterr()
     assert "mine: error:" in cap.err and "does not exist" in cap.err
     assert cap.out.count("log=") == len(datasets.walk_ids()) - 1
+
+
+def test_batch_lists_a_file_of_no_log_format_and_states_failures_once(sim, tmp_path, capsys):
+    import shutil
+
+    folder = tmp_path / "in"
+    folder.mkdir()
+    shutil.copy(sim["log"], folder / "walk.csv")
+    (folder / "notes.txt").write_text("walked to the shop\n")
+    rc = main(["batch", str(folder), "--out", str(tmp_path / "out"), "--no-figures", "--no-progress"])
+    out = capsys.readouterr().out
+    assert rc == 0 and "not a log" in out and "1 of 1 logs processed, 0 failed, 1 files of no known log format" in out
+    (folder / "empty.csv").write_text("")
+    rc = main(["batch", str(folder), "--out", str(tmp_path / "out2"), "--no-figures", "--no-progress"])
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if x.strip().startswith("FAILED"))
+    assert rc == 1 and line.count("empty.csv") == 1 and "file is empty" in line
+    assert "supported formats" not in out

@@ -451,3 +451,10 @@ def test_plain_unknown_column_is_reported_not_read(tmp_path):
     p = write(tmp_path, "walk.csv", f"{HEADER},temp\n" + "\n".join(f"{t},0.1,0.2,9.8,21.5" for t in (0, 0.1, 0.2)) + "\n")
     w = walktraj.load(p)
     assert len(w.accel) == 3 and kinds(w) == {"unknown-column": 1} and "temp" in w.repairs[0].detail
+
+
+def test_sensorlog_without_accelerometer_columns_says_so(tmp_path):
+    cols = [c for c in COLS_2015 if not c.startswith(("accelerometer", "gyro"))]
+    p = write(tmp_path, "gps.csv", ",".join(cols) + "\n" + ",".join(["1"] * len(cols)) + "\n")
+    with pytest.raises(LogFormatError, match="a SensorLog CSV without accelerometer columns"):
+        walktraj.load(p)

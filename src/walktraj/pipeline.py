@@ -493,15 +493,30 @@ def _isolated(path, options: ProcessOptions) -> ProcessResult:
                                  error=f"{path}: the worker process died reading it (out of memory?) {_DIED}")
 
 
+def not_a_log(r: ProcessResult) -> bool:
+    """Whether a failed result is a file of no log format at all (a note beside the logs, say)."""
+    return not r.ok and "unknown log format" in (r.error or "")
+
+
+def short_error(r: ProcessResult) -> str:
+    """A failed result's error without its file name (shown beside it) or the list of formats."""
+    e = r.error or ""
+    for prefix in (f"{r.source}: ", f"{r.source},"):
+        if e.startswith(prefix):
+            e = e[len(prefix):].lstrip()
+    return e.split("; supported formats:")[0]
+
+
 def results_table(results: list[ProcessResult]) -> str:
-    """A plain-text table: one row per log (id, status, steps, distance, time, error)."""
+    """A plain-text table: one row per log (id, status, steps, distance, time, source / error)."""
     rows = [("walk", "status", "steps", "track m", "time s", "source / error")]
     for r in results:
         steps = r.summary.get("steps", {}).get("count", "-") if r.ok else "-"
         dist = r.summary.get("track", {}).get("distance_m") if r.ok else None
-        rows.append((r.walk_id, "ok" if r.ok else "FAILED", str(steps),
+        status = "ok" if r.ok else "not a log" if not_a_log(r) else "FAILED"
+        rows.append((r.walk_id, status, str(steps),
                      f"{dist:.0f}" if isinstance(dist, (int, float)) else "-",
-                     f"{r.elapsed_s:.1f}", r.source if r.ok else r.error))
+                     f"{r.elapsed_s:.1f}", r.source if r.ok else f"{r.source}: {short_error(r)}"))
     w = [max(len(row[i]) for row in rows) for i in range(5)]
     lines = ["  ".join(c.ljust(w[i]) for i, c in enumerate(row[:5])) + "  " + row[5] for row in rows]
     return "\n".join(lines)

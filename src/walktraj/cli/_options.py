@@ -45,13 +45,13 @@ def add_trim_options(p) -> None:
 
 def add_processing_options(p) -> None:
     p.add_argument("--gyro-calibration", type=Path, metavar="F",
-                   help="log of the phone lying still (gyro bias), as the thesis' set 1")
+                   help="log of the phone lying still for ~15 s (gives the gyro bias)")
     p.add_argument("--compass-calibration", type=Path, metavar="F",
-                   help="log of the phone waved in a figure eight (magnetometer), as the thesis' set 2")
+                   help="log of the phone waved in a figure eight (calibrates the magnetometer)")
     p.add_argument("--step-length", type=step_length, default="auto", metavar="auto|METRES",
                    help="step length in metres, or auto to estimate it per step (default auto)")
     p.add_argument("--method", choices=["thesis", "ekf", "default"], default="ekf",
-                   help="ekf (default; 'default' is the same): the EKF with chapter 4's step detector, for a "
+                   help="ekf (default; 'default' is the same): a Kalman filter with the default step detector, for a "
                         "phone held any way; thesis: the thesis' fusion (GPS speed, phone heading) and "
                         "roll-peak steps, as its program did them (meant for a level phone, top forward)")
     p.add_argument("--no-figures", action="store_true", help="skip the chapter figures (faster)")

@@ -24,7 +24,8 @@ def register(sub) -> None:
 def run(args) -> int:
     from dataclasses import replace
 
-    from ..pipeline import batch_options, find_logs, process_many, result_dict, results_table
+    from ..pipeline import (batch_options, find_logs, not_a_log, process_many, result_dict, results_table,
+                            short_error)
     from ._options import options_from
 
     if not args.folder.is_dir():
@@ -43,7 +44,9 @@ def run(args) -> int:
     print(f"walktraj batch: {len(logs)} logs under {args.folder}, {min(jobs, len(logs))} worker(s)", flush=True)
     results = process_many(logs, opts, jobs=jobs, progress=not args.no_progress)
     print(results_table(results))
-    failed = [r for r in results if not r.ok]
+    # a file of no log format at all (notes.txt beside the logs) is listed, not a failure
+    skipped = [r for r in results if not_a_log(r)]
+    failed = [r for r in results if not r.ok and not not_a_log(r)]
     with open(args.out / "batch.csv", "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(["walk_id", "ok", "source", "steps", "track_m", "elapsed_s", "error", "notes"])
@@ -51,9 +54,11 @@ def run(args) -> int:
             w.writerow([r.walk_id, r.ok, r.source, r.summary.get("steps", {}).get("count", ""),
                         r.summary.get("track", {}).get("distance_m", ""), r.elapsed_s, r.error, "; ".join(r.notes)])
     (args.out / "batch.json").write_text(json.dumps([result_dict(r) for r in results], indent=1))
-    print(f"{len(results) - len(failed)} of {len(results)} logs processed, {len(failed)} failed; "
+    ok = len(results) - len(failed) - len(skipped)
+    print(f"{ok} of {len(results) - len(skipped)} logs processed, {len(failed)} failed"
+          f"{f', {len(skipped)} files of no known log format skipped' if skipped else ''}; "
           f"report: {args.out / 'batch.csv'}")
     for r in failed:
-        print(f"  FAILED {r.source}: {r.error}")
+        print(f"  FAILED {r.source}: {short_error(r)}")
     # Bad files are reported, not fatal: the exit status says whether any failed (1) or none (0).
     return 1 if failed else 0

@@ -162,6 +162,9 @@ def _load_file(p: Path, head: bytes) -> Walk:
         return read_oxford_validation(p, p.read_bytes())
     if is_oxford_accel(head) or is_oxford_steps(head):
         return read_oxford_folder(Container.from_files(p.parent, ["accelerometer.csv", "stepcounter.csv"]), "")
+    if "loggingTime" in line and "location" in line:  # SensorLog with the motion sensors switched off
+        raise LogFormatError(p, "a SensorLog CSV without accelerometer columns (accelerometerAccelerationX ...): "
+                                "every method needs the accelerometer; record with it switched on", line=1)
     raise LogFormatError(p, f"unknown log format (first line {quote(line)}); {_supported()}", line=1)
 
 

@@ -143,9 +143,11 @@ def clean_times(t: np.ndarray, stream: str, repairs: list[Repair], path=None) ->
         rep = np.r_[False, np.diff(t[kept]) <= 0]
         n_ahead = int(ahead.sum() + rep.sum())
         if n_ahead < back.sum():
+            first = float(tt[np.flatnonzero(ahead)[0]]) if ahead.any() else float("nan")
             repairs.append(Repair(stream, "backwards-timestamp", n_ahead,
-                                  "rows whose timestamp lies after a later row's dropped (fewer than the "
-                                  f"{int(back.sum())} rows going back before an earlier one)"))
+                                  f"rows written with a time ahead of the rows after them dropped (the first "
+                                  f"stamped {first:.3f} s on the log's clock); dropping the rows that go back "
+                                  f"instead would have cost {int(back.sum())}"))
             return kept[~rep]
         repairs.append(Repair(stream, "backwards-timestamp", int(back.sum()),
                               "rows whose timestamp goes back before an earlier row dropped"))

@@ -458,3 +458,14 @@ def test_sensorlog_without_accelerometer_columns_says_so(tmp_path):
     p = write(tmp_path, "gps.csv", ",".join(cols) + "\n" + ",".join(["1"] * len(cols)) + "\n")
     with pytest.raises(LogFormatError, match="a SensorLog CSV without accelerometer columns"):
         walktraj.load(p)
+
+
+def test_two_sensorlog_recordings_joined_drop_the_same_rows_from_every_stream(tmp_path):
+    """A second, earlier recording appended without its header: its GPS fixes and headings are
+    dropped and counted like its motion rows, not sorted in among the first one's."""
+    a = sensorlog_2015(12)
+    b = sensorlog_2015(6, boot_unix=1432169000.0 - 30.0).split("\n", 1)[1]
+    w = walktraj.load(write(tmp_path, "joined.csv", a + b))
+    got = {(r.stream, r.kind) for r in w.repairs}
+    assert {("accel", "backwards-timestamp"), ("gps", "backwards-timestamp"), ("heading", "backwards-timestamp")} <= got
+    assert len(w.accel) == 12 and w.gps.t.min() > -1.0 and w.heading.t.min() > -1.0

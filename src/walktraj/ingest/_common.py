@@ -154,14 +154,17 @@ def clean_times(t: np.ndarray, stream: str, repairs: list[Repair], path=None) ->
     return idx[~(dup | back)]
 
 
-def collapse_repeats(t: np.ndarray) -> np.ndarray:
-    """Row indices of the first row of each distinct timestamp (finite only), in time order.
+def collapse_repeats(t: np.ndarray, stream: str = "", repairs: list[Repair] | None = None) -> np.ndarray:
+    """Row indices of the first row of each run of one timestamp (finite only), in time order.
 
     For loggers that repeat the last GPS fix or heading on every row: one row per real update.
+    Updates out of time order (two logs joined, say) are dropped by :func:`clean_times`, counted
+    in ``repairs`` when given, not sorted in among the others.
     """
     ok = np.flatnonzero(np.isfinite(t))
-    _, first = np.unique(t[ok], return_index=True)
-    return ok[first]  # np.unique sorts by value, so this is in time order
+    tt = t[ok]
+    runs = ok[np.r_[True, tt[1:] != tt[:-1]]] if len(ok) else ok
+    return runs[clean_times(t[runs], stream, repairs if repairs is not None else [])]
 
 
 # --- reading text safely -------------------------------------------------------------------

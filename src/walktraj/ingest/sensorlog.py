@@ -132,7 +132,7 @@ def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
     release("magnetometer")
     if has("locationHeadingTimestamp_since1970"):
         t = col("locationHeadingTimestamp_since1970")
-        k = collapse_repeats(t)
+        k = collapse_repeats(t, "heading", repairs)
         th = from_unix(t[k])
         def hcol(c):
             # CLHeading: a negative heading or accuracy means "could not be determined"
@@ -153,7 +153,7 @@ def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
     release("locationHeading", "locationTrueHeading", "locationMagneticHeading")
     if has("locationTimestamp_since1970") and has("locationLatitude"):
         t = col("locationTimestamp_since1970")
-        k = collapse_repeats(t)
+        k = collapse_repeats(t, "gps", repairs)
         lat, lon = col("locationLatitude")[k], col("locationLongitude")[k]
         ok = np.isfinite(lat) & np.isfinite(lon)
         if (~ok).any():
@@ -185,7 +185,7 @@ def read_sensorlog(path, fileobj=None, name: str | None = None) -> Walk:
     if has("pedometerNumberofSteps") and has("pedometerEndDate"):
         end = _to_datetime(label, df["pedometerEndDate"], True, "pedometerEndDate")
         t_end = (end - pd.Timestamp(0, tz="UTC")).dt.total_seconds().to_numpy()
-        k = collapse_repeats(t_end)
+        k = collapse_repeats(t_end, "pedometer", repairs)
         dist = col("pedometerDistance")[k] if "pedometerDistance" in df else np.full(len(k), np.nan)
         walk_kw["pedometer"] = Pedometer(from_unix(t_end[k]), col("pedometerNumberofSteps")[k], dist)
 

@@ -611,3 +611,13 @@ def test_batch_lists_a_file_of_no_log_format_and_states_failures_once(sim, tmp_p
     line = next(x for x in out.splitlines() if x.strip().startswith("FAILED"))
     assert rc == 1 and line.count("empty.csv") == 1 and "file is empty" in line
     assert "supported formats" not in out
+
+
+def test_process_refuses_to_overwrite_a_file_it_did_not_write(sim, tmp_path, capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "map.html").write_text("<html>my own map</html>")
+    rc = main(["process", str(sim["log"]), "--out", str(out), "--no-figures"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "not written by walktraj" in err and "map.html" in err
+    assert (out / "map.html").read_text() == "<html>my own map</html>"

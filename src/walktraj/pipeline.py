@@ -286,6 +286,20 @@ def _output_dir(out: Path) -> bool:
         raise OutputError(f"output folder {out}: cannot create it ({e.strerror or e})") from None
 
 
+def _refuse_foreign_outputs(out: Path) -> None:
+    """Refuse a folder holding files with our outputs' names that no run of ours wrote.
+
+    Every run writes ``summary.json``; without it, a ``map.html`` there is someone else's, and this
+    run would overwrite it.
+    """
+    if not out.is_dir() or (out / "summary.json").is_file():
+        return
+    theirs = [n for n in (*OUTPUT_FILES, *(f"figures/{f}" for f in FIGURE_FILES)) if (out / n).exists()]
+    if theirs:
+        raise OutputError(f"output folder {out} holds {', '.join(theirs[:4])}{' ...' if len(theirs) > 4 else ''}, "
+                          "not written by walktraj (no summary.json): give an empty or new --out")
+
+
 def _remove_outputs(out: Path, names) -> list[str]:
     """Remove the files ``names`` (relative to ``out``) that exist; returns those removed."""
     removed = []
@@ -331,6 +345,7 @@ def process_log(path, options: ProcessOptions) -> ProcessResult:
             raise ValueError(f"method must be one of {METHODS}, not {options.method!r}")
         if out.exists() and not out.is_dir():  # checked before the (slow) load
             raise OutputError(f"output folder {out}: a file of that name exists; give another --out")
+        _refuse_foreign_outputs(out)
         _run(path, wid, options, out, res, made)
         res.ok = True
     except Exception as e:  # a bad log must not stop a batch: report which and why

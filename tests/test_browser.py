@@ -43,6 +43,7 @@ import subprocess
 import sys
 import tarfile
 import threading
+import time
 import warnings
 from pathlib import Path
 from urllib.parse import urljoin, urlparse
@@ -319,7 +320,7 @@ def visited(browser, server, book_html, pages):
         page.on("requestfailed", lambda r, p=pending: p.pop(id(r), None))
         page.goto(urljoin(server, rel), wait_until="load", timeout=NAV_TIMEOUT_MS)
         try:
-            page.wait_for_load_state("networkidle", timeout=NAV_TIMEOUT_MS)
+            _wait_quiet(page, pending)
         except PlaywrightTimeout:
             # "network idle" is only when to look: a page of the book still waiting for one of its
             # own files is broken (an error, naming the page and the files); otherwise (open
@@ -338,6 +339,30 @@ def visited(browser, server, book_html, pages):
     ctx.close()
     report["_aborted"] = router.aborted
     return report
+
+
+#: A page is looked at once none of its requests has been open for this long (ms), as Playwright's
+#: "networkidle" means; that event itself once never came on a page with nothing pending.
+QUIET_MS = 500
+
+
+def _wait_quiet(page, pending: dict) -> None:
+    """Wait until ``pending`` (the page's open requests) has stayed empty for :data:`QUIET_MS`;
+    raise Playwright's TimeoutError after :data:`NAV_TIMEOUT_MS`."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    deadline = time.monotonic() + NAV_TIMEOUT_MS / 1000
+    quiet_since = None
+    while time.monotonic() < deadline:
+        page.wait_for_timeout(100)  # lets the page's request events arrive
+        now = time.monotonic()
+        if pending:
+            quiet_since = None
+        elif quiet_since is None:
+            quiet_since = now
+        elif now - quiet_since >= QUIET_MS / 1000:
+            return
+    raise PlaywrightTimeout(f"requests still open after {NAV_TIMEOUT_MS} ms")
 
 
 def _inspect(page) -> dict:

@@ -83,16 +83,14 @@ class Stream:
         """Time from first to last sample (s)."""
         return float(self.t[-1] - self.t[0]) if len(self.t) else 0.0
 
-    def gaps(self, factor: float = None, min_gap_s: float = None) -> list[tuple[float, float]]:
-        """Intervals with no samples: longer than ``factor`` median intervals and ``min_gap_s``
-        (default :data:`GAP_FACTOR`, :data:`GAP_MIN_S`).
+    def gaps(self, factor: float = GAP_FACTOR, min_gap_s: float = GAP_MIN_S) -> list[tuple[float, float]]:
+        """Intervals with no samples: longer than ``factor`` median intervals and ``min_gap_s``.
 
         Returns
         -------
         list of (start_s, end_s)
         """
-        idx = np.flatnonzero(gap_mask(self.t, GAP_FACTOR if factor is None else factor,
-                                      GAP_MIN_S if min_gap_s is None else min_gap_s))
+        idx = np.flatnonzero(gap_mask(self.t, factor, min_gap_s))
         return [(float(self.t[i]), float(self.t[i + 1])) for i in idx]
 
     def slice(self, start_s: float, end_s: float):
@@ -348,8 +346,7 @@ class Walk:
     accel : Accelerometer
         Always present.
     gyro, mag, heading, gps, pedometer, attitude, reference_steps : stream or None
-        Present when the log has them. GPS fixes off the earth (``|lat| > 90`` or
-        ``|lon| > 180``) are dropped when the walk is made, with a repair ("out-of-range-fix").
+        Present when the log has them.
     repairs : list of Repair
         Every change a reader made to the data, counted (nothing is dropped silently).
     """
@@ -365,20 +362,6 @@ class Walk:
     attitude: Attitude | None = None
     reference_steps: ReferenceSteps | None = None
     repairs: list[Repair] = field(default_factory=list)
-
-    def __post_init__(self) -> None:
-        # Every reader builds its walk here, so this one check covers every format: a fix off the
-        # earth (a swapped or corrupt column) would put the track anywhere and make invalid GPX.
-        g = self.gps
-        if g is not None and len(g):
-            off = (np.abs(g.lat) > 90) | (np.abs(g.lon) > 180)
-            if off.any():
-                self.gps = g.select(~off)
-                i = int(np.flatnonzero(off)[0])
-                self.repairs.append(Repair(
-                    "gps", "out-of-range-fix", int(off.sum()),
-                    f"fixes with latitude outside -90..90 or longitude outside -180..180 dropped; "
-                    f"the first at t = {g.t[i]:.1f} s: {g.lat[i]:g}, {g.lon[i]:g}"))
 
     def streams(self) -> dict[str, Stream]:
         """The streams present, by name."""

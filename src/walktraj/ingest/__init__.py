@@ -106,12 +106,24 @@ FULL_SCALE = {"accel": 16.0 * G0, "gyro": math.radians(2000.0), "mag": 4912.0}
 
 
 def drop_impossible(walk: Walk) -> Walk:
-    """The walk without motion samples beyond twice :data:`FULL_SCALE`, each drop reported.
+    """The walk without motion samples beyond twice :data:`FULL_SCALE` and GPS fixes off the earth
+    (``|lat| > 90`` or ``|lon| > 180``), each drop reported.
 
     One absurd value (``1e30`` in a cell) would otherwise pass every later stage and, for
-    example, swamp a filter's output; a corrupted cell is dropped like an empty one.
+    example, swamp a filter's output; a fix off the earth (a swapped or corrupt column) would put
+    the track anywhere and make invalid GPX. A corrupted cell is dropped like an empty one.
     """
     out = {}
+    g = walk.gps
+    if g is not None and len(g):
+        off = (np.abs(g.lat) > 90) | (np.abs(g.lon) > 180)
+        if off.any():
+            i = int(np.flatnonzero(off)[0])
+            walk.repairs.append(Repair(
+                "gps", "out-of-range-fix", int(off.sum()),
+                f"fixes with latitude outside -90..90 or longitude outside -180..180 dropped; "
+                f"the first at t = {g.t[i]:.1f} s: {g.lat[i]:g}, {g.lon[i]:g}"))
+            out["gps"] = g.select(~off)
     for name, limit in FULL_SCALE.items():
         s = getattr(walk, name)
         if s is None or not len(s):

@@ -621,3 +621,25 @@ def test_process_refuses_to_overwrite_a_file_it_did_not_write(sim, tmp_path, cap
     err = capsys.readouterr().err
     assert rc == 2 and "not written by walktraj" in err and "map.html" in err
     assert (out / "map.html").read_text() == "<html>my own map</html>"
+
+
+# ---------------------------------------------------------------- --step-length and --method pdr everywhere
+
+def test_track_step_length_sets_the_dead_reckoned_distance(sim, capsys):
+    # pdr adds one step length per step: a fixed 0.6 m gives 0.6 m times the steps
+    assert main(["track", str(sim["log"]), "--method", "pdr", "--step-length", "0.6", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert np.isclose(out["distance_m"], 0.6 * out["details"]["steps"], rtol=1e-6)
+
+
+def test_track_step_length_with_the_thesis_method_says_it_changes_nothing(capsys):
+    assert main(["track", str(THESIS_LOG), "--method", "thesis", "--step-length", "0.6"]) == 0
+    assert "--step-length does not change it" in capsys.readouterr().out
+
+
+def test_process_pdr_method_writes_the_dead_reckoned_track(sim, tmp_path, capsys):
+    assert main(["process", str(sim["log"]), "--out", str(tmp_path / "o"), "--no-figures",
+                 "--method", "pdr", "--step-length", "weinberg"]) == 0
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["track"]["method"] == "pdr" and s["steps"]["length_model"] == "Weinberg, default K"
+    assert (tmp_path / "o" / "map.html").exists()

@@ -372,3 +372,56 @@ def test_walking_windows_in_batches_equal_all_at_once():
     for batch in (1, 7, 64):
         part = steps.walking_windows(a_v, fs, batch=batch)
         assert all(np.allclose(x, y, atol=1e-12) for x, y in zip(whole, part))
+
+
+# ---------------------------------------------------------------- resolve_step_lengths (--step-length)
+
+def test_resolve_step_lengths_fixed_metres_gives_that_length_to_every_step():
+    walk, truth = synthetic_walk(60, 1.8, seed=21)
+    r = steps.detect_steps(walk)
+    sl = steps.resolve_step_lengths(walk, r, 0.8)
+    assert sl.model == "fixed" and len(sl.lengths_m) == r.count and np.all(sl.lengths_m == 0.8)
+
+
+def test_resolve_step_lengths_auto_without_gps_falls_back_to_the_default_constant():
+    walk, _ = synthetic_walk(60, 1.8, seed=22)  # no GPS stream
+    r = steps.detect_steps(walk)
+    sl = steps.resolve_step_lengths(walk, r, "auto")
+    assert sl.model == "weinberg" and sl.k == steps.WEINBERG_K_DEFAULT
+    assert np.allclose(sl.lengths_m, steps.weinberg(r.amplitude_mps2, steps.WEINBERG_K_DEFAULT))
+
+
+def test_resolve_step_lengths_gps_without_gps_names_the_log():
+    walk, _ = synthetic_walk(60, 1.8, seed=23)
+    r = steps.detect_steps(walk)
+    with pytest.raises(ValueError, match=f"{walk.source}: no GPS stretch"):
+        steps.resolve_step_lengths(walk, r, "gps")
+
+
+def test_resolve_step_lengths_thesis_text_is_the_thesis_written_length():
+    walk, _ = synthetic_walk(60, 1.8, seed=24)
+    r = steps.detect_steps(walk)
+    sl = steps.resolve_step_lengths(walk, r, "thesis-text")
+    assert np.all(sl.lengths_m == steps.THESIS_STEP_TEXT_M) and sl.k is None
+
+
+def test_cli_step_length_metres_sets_the_distance(capsys):
+    import json
+
+    from walktraj.cli import main
+
+    path = str(datasets.path("phyphox-android-loop"))
+    assert main(["steps", path, "--step-length", "0.8", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["step_length_model"] == "fixed" and np.isclose(out["distance_m"], 0.8 * out["count"], atol=0.01)
+
+
+def test_cli_steps_still_takes_its_old_length_option(capsys):
+    import json
+
+    from walktraj.cli import main
+
+    path = str(datasets.path("phyphox-android-loop"))
+    assert main(["steps", path, "--length", "thesis-program", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["step_length_model"] == "thesis-program" and np.isclose(out["step_length_m"], 0.7)

@@ -44,14 +44,9 @@ def stage_steps(*, walk, options, out: Path, files: dict, layers: dict, gyro_cal
         result = src.steps if src is not None else steps.detect_steps(walk, "default")
     if not result.count:
         lengths, model = np.zeros(0), "no steps"
-    elif options.step_length == "auto":
-        try:
-            lengths, model = steps.step_lengths(walk, result, model="gps"), "Weinberg, K fitted on this walk's GPS"
-        except ValueError:  # no good GPS stretch to calibrate on
-            lengths, model = steps.step_lengths(walk, result, model="weinberg"), "Weinberg, default K (no good GPS)"
     else:
-        lengths = steps.step_lengths(walk, result, model="fixed", length_m=float(options.step_length))
-        model = f"fixed {float(options.step_length):.2f} m"
+        sl = steps.resolve_step_lengths(walk, result, options.step_length)
+        lengths, model = sl.lengths_m, sl.label
     if src is not None and result is src.steps:
         layers["_sources"] = replace(src, step_lengths_m=lengths)
     speed = steps.step_speed(result, lengths) if result.count else np.zeros(0)
@@ -82,9 +77,11 @@ def stage_track(*, walk, options, out: Path, files: dict, layers: dict, gyro_cal
     info = {"method": options.method, "label": label, "distance_m": res.distance_m,
             "points": len(track), "trim_start_m": options.trim_start_m, "trim_end_m": options.trim_end_m,
             "details": res.details}
-    if options.method == "thesis" and res.details.get("speed") == "GPS speed":
-        # The thesis' final run (fusion.THESIS_FINAL) takes its speed from GPS, not from steps.
-        info["step_length_note"] = "the thesis fusion uses the GPS speed: --step-length changes steps.csv only"
+    if options.method == "thesis":
+        # The thesis' final run (fusion.THESIS_FINAL) takes its speed from GPS, or else from its
+        # own steps at the program's fixed length: not from the lengths of steps.csv.
+        info["step_length_note"] = (f"the thesis fusion runs on {res.details.get('speed')}: "
+                                    "--step-length changes steps.csv only")
     layers["_track_enu"] = (label, track.east_m, track.north_m, (0.0, 0.0))
     info["georeferenced"] = res.lat is not None
     if res.lat is None:

@@ -1079,10 +1079,9 @@ def prepare(walk, gyro_calibration=None, compass_calibration=None, thesis: bool 
     res = st.detect_steps(walk, "default")
     # Weinberg lengths with K calibrated on the walk's own good GPS (its speed where logged),
     # else the default K: the EKF's step-scale state then only has to follow small changes.
-    fit = st.calibrate_weinberg(walk, res) if res.count else None
-    lengths = (st.weinberg(res.amplitude_mps2, fit.k) if fit is not None
-               else st.step_lengths(walk, res, model="weinberg") if res.count else np.zeros(0))
-    if res.count and fit is None:
+    sl = st.resolve_step_lengths(walk, res, "auto")
+    lengths = sl.lengths_m
+    if res.count and sl.model != "gps":
         notes.append(f"no good GPS to calibrate the step length: Weinberg K = {st.WEINBERG_K_DEFAULT}")
     tres = None
     try:
@@ -1301,7 +1300,7 @@ def thesis_inputs(src: WalkSources, config: ThesisConfig = THESIS_FINAL, gps_kee
     dict with t_s, gyro_heading_deg, speed_mps, compass_deg, gps_t_s, gps_east_m, gps_north_m,
     and "notes" (list of str, the fallbacks taken).
     """
-    from .attitude import thesis_gyro_bias, thesis_yaw
+    from .attitude import THESIS_GYRO_MAGIC_RAD_S, thesis_gyro_bias, thesis_yaw
     from .pdr import speed_at
     from .steps import step_speed
 
@@ -1319,7 +1318,7 @@ def thesis_inputs(src: WalkSources, config: ThesisConfig = THESIS_FINAL, gps_kee
     else:
         bz = float(src.bias_xyz[2])
         notes.append(f"no gyro calibration log: bias from {src.bias_source}")
-    ty = thesis_yaw(t, np.nan_to_num(walk.gyro.z), bz, magic=0.0085 if config.magic else 0.0,
+    ty = thesis_yaw(t, np.nan_to_num(walk.gyro.z), bz, magic=THESIS_GYRO_MAGIC_RAD_S if config.magic else 0.0,
                     initial_true_heading_deg=h0)
     gps_t = src.gps_t
     keep = np.ones(len(gps_t), dtype=bool) if gps_keep is None else np.asarray(gps_keep, dtype=bool)
@@ -1519,10 +1518,7 @@ def withhold_fixes(src: WalkSources, outages) -> WalkSources:
     if not len(outages) or walk.gps is None or src.steps is None or not src.steps.count:
         return src
     kept = replace(walk, gps=walk.gps.select(gps_mask(walk.gps.t, outages)))
-    fit = st.calibrate_weinberg(kept, src.steps)
-    lengths = (st.weinberg(src.steps.amplitude_mps2, fit.k) if fit is not None
-               else st.step_lengths(kept, src.steps, model="weinberg"))
-    return replace(src, step_lengths_m=lengths)
+    return replace(src, step_lengths_m=st.resolve_step_lengths(kept, src.steps, "auto").lengths_m)
 
 
 def outage_evaluation(src: WalkSources, durations=OUTAGE_DURATIONS_S, spacing_s: float = OUTAGE_SPACING_S,

@@ -36,7 +36,7 @@ LOG_SUFFIXES = (".csv", ".txt", ".tsv", ".zip")
 #: Files beside logs that are documentation, not logs (lower-cased name starts with / contains).
 NOT_LOG_PREFIXES = ("readme", "copying", "notice")
 NOT_LOG_WORDS = ("licence", "license")
-METHODS = ("thesis", "ekf")
+METHODS = ("thesis", "ekf", "pdr")
 
 
 @dataclass(frozen=True)
@@ -54,11 +54,13 @@ class ProcessOptions:
         Title shown on the map (any text: it is escaped where shown).
     gyro_calibration, compass_calibration : Path or None
         Calibration logs (phone still; figure-eight), as the thesis' sets 1 and 2.
-    step_length : "auto" or float
-        Step length (m), or "auto" to estimate it per step.
-    method : "ekf" or "thesis"
+    step_length : str or float
+        Step length (m), or a model of :data:`walktraj.steps.STEP_LENGTH_CHOICES` ("auto":
+        Weinberg's model, fitted on the walk's GPS when it can be); see
+        :func:`walktraj.steps.resolve_step_lengths`.
+    method : "ekf", "pdr" or "thesis"
         Track method (see :func:`walktraj.fusion.run_track`); also picks the step detector
-        (chapter 4's default one for "ekf", the thesis' roll peaks for "thesis").
+        (chapter 4's default one for "ekf" and "pdr", the thesis' roll peaks for "thesis").
     trim_start_m, trim_end_m : float
         Path length (m) hidden at the start / end of every track on the map and in the exports.
     figures : bool

@@ -894,6 +894,79 @@ def step_lengths(walk: Walk, result: StepResult, model: str = "weinberg", k: flo
     raise ValueError(f"model must be one of {STEP_MODELS}, not {model!r}")
 
 
+#: What a user may ask for as a step length (``--step-length``): a model of :data:`STEP_MODELS`
+#: but "fixed" (a length in metres says that), or "auto".
+STEP_LENGTH_CHOICES = ("auto", "thesis-program", "thesis-text", "weinberg", "gps")
+
+
+@dataclass
+class StepLengths:
+    """The step lengths a ``--step-length`` choice gives on a walk.
+
+    Attributes
+    ----------
+    lengths_m : ndarray, shape (n,)
+        Metres per step.
+    model : str
+        The model used: "gps" (Weinberg, K fitted on the walk's GPS), "weinberg" (default K),
+        "thesis-program", "thesis-text" or "fixed".
+    k : float or None
+        Weinberg's constant, for "gps" and "weinberg".
+    label : str
+        The model in words, for reports.
+    """
+
+    lengths_m: np.ndarray
+    model: str
+    k: float | None
+    label: str
+
+
+def resolve_step_lengths(walk: Walk, result: StepResult, choice="auto") -> StepLengths:
+    """Step lengths for a user's choice: "auto", a name of :data:`STEP_LENGTH_CHOICES`, or metres.
+
+    "auto" is Weinberg's model with K fitted on the walk's good GPS when it has some, else with
+    :data:`WEINBERG_K_DEFAULT`; "gps" insists on the fit.
+
+    Parameters
+    ----------
+    walk : Walk
+    result : StepResult
+    choice : str or float
+        "auto", "thesis-program", "thesis-text", "weinberg", "gps", or a step length (m).
+
+    Returns
+    -------
+    StepLengths
+
+    Raises
+    ------
+    ValueError
+        "gps" on a walk without a good GPS stretch (the message names the log), or an unknown
+        choice.
+    """
+    if not isinstance(choice, str):
+        v = float(choice)
+        return StepLengths(step_lengths(walk, result, "fixed", length_m=v), "fixed", None, f"fixed {v:.2f} m")
+    if choice not in STEP_LENGTH_CHOICES:
+        raise ValueError(f"step length must be one of {STEP_LENGTH_CHOICES} or metres, not {choice!r}")
+    if choice in ("auto", "gps"):
+        fit = calibrate_weinberg(walk, result) if result.count else None
+        if fit is not None:
+            return StepLengths(weinberg(result.amplitude_mps2, fit.k), "gps", fit.k,
+                               "Weinberg, K fitted on this walk's GPS")
+        if choice == "gps":
+            raise ValueError(f"{walk.source}: no GPS stretch good enough to calibrate the step length on "
+                             f"(horizontal accuracy <= {GOOD_GPS_ACC_M:g} m for {MIN_GPS_STRETCH_S:g} s)")
+        return StepLengths(step_lengths(walk, result, "weinberg"), "weinberg", WEINBERG_K_DEFAULT,
+                           "Weinberg, default K (no good GPS)")
+    if choice == "weinberg":
+        return StepLengths(step_lengths(walk, result, "weinberg"), "weinberg", WEINBERG_K_DEFAULT,
+                           "Weinberg, default K")
+    m = THESIS_STEP_PROGRAM_M if choice == "thesis-program" else THESIS_STEP_TEXT_M
+    return StepLengths(step_lengths(walk, result, choice), choice, None, f"{choice} {m:.2f} m")
+
+
 # ---------------------------------------------------------------- references to compare against
 
 #: A pedometer update this close before the log's first sample (s) still opens the comparison

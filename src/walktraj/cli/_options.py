@@ -5,18 +5,35 @@ import argparse
 import math
 from pathlib import Path
 
+from .. import steps as _steps
+
 
 def step_length(text: str):
-    """``auto`` or a step length in metres (0.2-2.5 m: a human step)."""
-    if text.strip().lower() == "auto":
-        return "auto"
+    """A step-length choice (``steps.STEP_LENGTH_CHOICES``) or a length in metres (0.2-2.5 m: a
+    human step)."""
+    name = text.strip().lower()
+    if name in _steps.STEP_LENGTH_CHOICES:
+        return name
     try:
         v = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected 'auto' or a length in metres, not {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected one of {', '.join(_steps.STEP_LENGTH_CHOICES)} or a length in "
+                                         f"metres, not {text!r}") from None
     if not (0.2 <= v <= 2.5):
         raise argparse.ArgumentTypeError(f"a step length of {v} m is not a human step (0.2-2.5 m)")
     return v
+
+
+STEP_LENGTH_HELP = ("step length: auto (default: Weinberg's model, its constant fitted on the log's good GPS "
+                    "when it has some), gps (insist on that fit), weinberg (default constant "
+                    f"{_steps.WEINBERG_K_DEFAULT:g}), thesis-program ({_steps.THESIS_STEP_PROGRAM_M:.2f} m), "
+                    f"thesis-text ({_steps.THESIS_STEP_TEXT_M:.2f} m), or a length in metres")
+
+
+def add_step_length_option(p, *aliases: str) -> None:
+    """``--step-length MODEL|METRES``, the same in every command that turns steps into distance."""
+    p.add_argument("--step-length", *aliases, dest="step_length", type=step_length, default="auto",
+                   metavar="MODEL|METRES", help=STEP_LENGTH_HELP)
 
 
 def metres(text: str) -> float:
@@ -48,12 +65,12 @@ def add_processing_options(p) -> None:
                    help="log of the phone lying still for ~15 s (gives the gyro bias)")
     p.add_argument("--compass-calibration", type=Path, metavar="F",
                    help="log of the phone waved in a figure eight (calibrates the magnetometer)")
-    p.add_argument("--step-length", type=step_length, default="auto", metavar="auto|METRES",
-                   help="step length in metres, or auto to estimate it per step (default auto)")
-    p.add_argument("--method", choices=["thesis", "ekf", "default"], default="ekf",
+    add_step_length_option(p)
+    p.add_argument("--method", choices=["pdr", "thesis", "ekf", "default"], default="ekf",
                    help="ekf (default; 'default' is the same): a Kalman filter with the default step detector, for a "
-                        "phone held any way; thesis: the thesis' fusion (GPS speed, phone heading) and "
-                        "roll-peak steps, as its program did them (meant for a level phone, top forward)")
+                        "phone held any way; pdr: gyro heading and steps only, no GPS; thesis: the thesis' fusion "
+                        "(GPS speed, phone heading) and roll-peak steps, as its program did them (meant for a "
+                        "level phone, top forward)")
     p.add_argument("--no-figures", action="store_true", help="skip the chapter figures (faster)")
     add_trim_options(p)
 

@@ -46,6 +46,8 @@ def summary_text(res) -> str:
     lines = [f"{res.walk_id}: {res.source}",
              f"  format {log.get('format')}, {log.get('duration_s', 0):.1f} s, streams: {', '.join(log.get('streams', {}))}",
              f"  {repairs_line(log.get('repairs', []))}"]
+    if log.get("read_as"):
+        lines.append(f"  read as: {log['read_as']}")
     for role, c in (s.get("calibration") or {}).items():
         if c:
             sd = f", gyro spread {c['gyro_sd_rad_s']:.4f} rad/s" if c.get("gyro_sd_rad_s") is not None else ""
@@ -65,6 +67,8 @@ def summary_text(res) -> str:
         else:
             lines.append(f"{head}; shown {tr['shown_points']} (trimmed {tr['trim_start_m']:.0f} m / "
                          f"{tr['trim_end_m']:.0f} m)")
+        if tr.get("step_length_note") and s.get("step_length", "auto") != "auto":
+            lines.append(f"  note: {tr['step_length_note']}")
         if tr.get("trim_note"):
             lines.append(f"  note: {tr['trim_note']}")
         # where the recording has gaps or the GPS stops (fusion.coverage_notes)

@@ -1,4 +1,4 @@
-"""``walktraj steps LOG [--method thesis|default] [--length MODEL] [--json]``: steps, cadence, distance."""
+"""``walktraj steps LOG [--method thesis|default] [--step-length MODEL|METRES] [--json]``: steps, cadence, distance."""
 from __future__ import annotations
 
 import json
@@ -7,14 +7,15 @@ import numpy as np
 
 
 def register(sub) -> None:
+    from ._options import add_step_length_option
+
     p = sub.add_parser("steps", help="count steps; print cadence, walking time, step length and distance")
     p.add_argument("log", help="log file, zip or folder")
     p.add_argument("--method", choices=["default", "thesis"], default="default",
                    help="step detector: 'thesis' = roll-angle peaks as the thesis' program; "
                         "'default' = vertical acceleration within walking segments (default)")
-    p.add_argument("--length", choices=["auto", "thesis-program", "thesis-text", "weinberg", "gps"], default="auto",
-                   help="step length model; 'auto' = Weinberg calibrated on the log's GPS when it has good "
-                        "fixes, else Weinberg with the default constant")
+    # --length: this command's earlier name for it, still accepted
+    add_step_length_option(p, "--length")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -29,19 +30,11 @@ def run(args) -> int:
         r = steps.detect_steps(walk, method=args.method)
     except ValueError as e:  # e.g. too few accelerometer samples: says which file
         raise UserError(str(e)) from None
-    model, k = args.length, None
-    if model == "auto":
-        fit = steps.calibrate_weinberg(walk, r)
-        model, k = ("gps", fit.k) if fit is not None else ("weinberg", steps.WEINBERG_K_DEFAULT)
-    elif model == "gps":
-        fit = steps.calibrate_weinberg(walk, r)
-        if fit is None:
-            raise UserError(f"{args.log}: no GPS stretch good enough to calibrate the step length "
-                            f"(horizontal accuracy <= {steps.GOOD_GPS_ACC_M:g} m for {steps.MIN_GPS_STRETCH_S:g} s)")
-        k = fit.k
-    elif model == "weinberg":
-        k = steps.WEINBERG_K_DEFAULT
-    lengths = steps.step_lengths(walk, r, "weinberg" if model == "gps" else model, k=k)
+    try:
+        sl = steps.resolve_step_lengths(walk, r, args.step_length)
+    except ValueError as e:  # "gps" without a good GPS stretch: names the log
+        raise UserError(str(e)) from None
+    lengths, model, k = sl.lengths_m, sl.model, sl.k
     dist = float(np.sum(lengths))
     mean_len = float(np.mean(lengths)) if r.count else float("nan")
     out = {
@@ -52,6 +45,7 @@ def run(args) -> int:
         "walking_time_s": round(r.walking_time_s, 3),
         "walking": [[round(a, 3), round(b, 3)] for a, b in r.walking],
         "step_length_model": model,
+        "step_length_label": sl.label,
         "weinberg_k": None if k is None else round(k, 4),
         "step_length_m": round(mean_len, 4) if np.isfinite(mean_len) else None,
         "distance_m": round(dist, 2),

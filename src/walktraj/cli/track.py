@@ -33,7 +33,7 @@ def outage(text: str) -> tuple[float, float]:
 
 
 def register(sub) -> None:
-    from ._options import add_trim_options
+    from ._options import add_step_length_option, add_trim_options
 
     p = sub.add_parser("track", help="trajectory of a walk: gyro dead reckoning, the thesis' fusion or the EKF")
     p.add_argument("log", help="log file, zip or folder")
@@ -43,6 +43,7 @@ def register(sub) -> None:
     p.add_argument("--gyro-calibration", type=Path, metavar="F", help="log of the phone lying still (gyro bias)")
     p.add_argument("--compass-calibration", type=Path, metavar="F",
                    help="log of the phone waved in a figure eight (magnetometer calibration)")
+    add_step_length_option(p)
     p.add_argument("--gps-outage", type=outage, nargs="+", action="extend", default=[], metavar="START_S:END_S",
                    help="withhold the GPS fixes in this span (s from the log's first sample); repeatable")
     p.add_argument("--map", type=Path, metavar="F.html", help="write a folium map (standalone HTML)")
@@ -75,7 +76,9 @@ def _check_outages(outages, walk, log) -> None:
 
 
 def run(args) -> int:
-    from .. import export, fusion, maps
+    from dataclasses import replace
+
+    from .. import export, fusion, maps, steps
     from ..ingest import load
     from ..pipeline import trim_track
     from . import repairs_line
@@ -89,7 +92,11 @@ def run(args) -> int:
     gcal = _load_cal(args.gyro_calibration, "gyro_calibration")
     ccal = _load_cal(args.compass_calibration, "compass_calibration")
     try:
-        res = fusion.run_track(walk, method, gcal, ccal, gps_outages=args.gps_outage)
+        src = fusion.prepare(walk, gcal, ccal, thesis=method == "thesis")
+        if args.step_length != "auto" and src.steps is not None and src.steps.count:
+            sl = steps.resolve_step_lengths(walk, src.steps, args.step_length)
+            src = replace(src, step_lengths_m=sl.lengths_m)
+        res = fusion.run_track(walk, method, gcal, ccal, gps_outages=args.gps_outage, sources=src)
     except ValueError as e:  # e.g. too short: the message names the log (walk.source) already
         msg = str(e)
         raise UserError(msg if walk.source in msg or str(args.log) in msg else f"{args.log}: {msg}") from None
@@ -150,6 +157,8 @@ def run(args) -> int:
           f"{d.get('initial_heading_deg'):.1f} deg ({d.get('initial_heading_source')})")
     if method == "thesis":
         print(f"  speed: {d.get('speed')}")
+        if args.step_length != "auto":
+            print(f"  note: the thesis fusion runs on {d.get('speed')}: --step-length does not change it")
     if method == "ekf":
         print(f"  EKF: {d['gps_used']} GPS updates ({d['gps_rejected']} rejected), {d['compass_used']} compass "
               f"updates ({d['compass_rejected']} rejected), final gyro bias {d['final_gyro_bias_rad_s']:+.4f} rad/s, "

@@ -222,6 +222,17 @@ def test_cli_commands_on_a_damaged_local_manifest_give_one_line(demo, capsys):
     assert err.count("\n") == 1 and "local.toml, line 1, column 6" in err and "Traceback" not in err
 
 
+def test_fetch_of_named_walks_on_a_damaged_local_manifest_blames_the_file_not_the_walk(demo, capsys):
+    from walktraj.cli import main
+
+    d = Path(os.environ[datasets.MANIFEST_ENV])
+    (d / "local.toml").write_text("this is = = broken\n")
+    wid = next(w.id for w in datasets._parse(d / "walks.toml", local=False))
+    assert main(["fetch", wid]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "local.toml, line 1, column 6" in err and f"{wid}:" not in err
+
+
 def test_remove_takes_out_a_local_walk_whose_id_is_no_longer_valid(demo):
     from walktraj.manifest_edit import remove_local_walk
 

@@ -266,6 +266,12 @@ def test_phyphox_sensor_file_loads_its_export(name):
     assert a.source == b.source and len(a.gyro) == len(b.gyro) and len(a.gps) == len(b.gps)
 
 
+def test_phyphox_sensor_file_says_the_whole_export_was_read():
+    a, b = walktraj.load(PHYPHOX / "Gyroscope.csv"), walktraj.load(PHYPHOX)
+    assert "Gyroscope.csv is one file of the phyphox export" in a.summary()["read_as"]
+    assert b.summary()["read_as"] == ""
+
+
 @pytest.mark.parametrize("folder", [DATA, THESIS])
 def test_folder_of_several_logs_is_refused(folder):
     with pytest.raises(walktraj.ingest.LogFormatError, match=r"holds \d+ logs"):

@@ -308,6 +308,11 @@ def gyro_heading(t: np.ndarray, gz: np.ndarray, bias_z: float = 0.0,
     return wrap360(initial_heading_deg - integrate_yaw(t, gz, bias_z, 0.0, wrap=False))
 
 
+#: The thesis program's hand-tuned correction added to the gyro z rate (rad/s), derived nowhere
+#: (THESIS_METHOD.md); chapter 2 measures what it stands in for.
+THESIS_GYRO_MAGIC_RAD_S = 0.0085
+
+
 @dataclass
 class ThesisYaw:
     """The thesis program's yaw and heading.
@@ -331,7 +336,7 @@ class ThesisYaw:
     dt_s: float
 
 
-def thesis_yaw(t: np.ndarray, gz: np.ndarray, bias_z: float, magic: float = 0.0085,
+def thesis_yaw(t: np.ndarray, gz: np.ndarray, bias_z: float, magic: float = THESIS_GYRO_MAGIC_RAD_S,
                initial_true_heading_deg: float = 0.0) -> ThesisYaw:
     """Yaw and heading exactly as the thesis program computed them.
 

@@ -404,4 +404,6 @@ class Walk:
             "duration_s": round(self.duration_s, 3),
             "streams": streams,
             "repairs": [vars(r) for r in self.repairs],
+            # set when one file of a per-sensor export was given and the whole export was read
+            "read_as": m.extra.get("read_as", ""),
         }

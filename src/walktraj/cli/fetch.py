@@ -13,7 +13,10 @@ def register(sub) -> None:
 def run(args) -> int:
     from .. import datasets
 
-    ids = args.ids or datasets.walk_ids()
+    # The manifest is read first: a damaged data/local.toml is one error about that file, not a
+    # failure of each walk asked for.
+    known = datasets.walk_ids()
+    ids = args.ids or known
     failed = []
     for i in ids:
         # One walk that cannot be had (a moved local file, no network) must not stop the others.

@@ -27,6 +27,8 @@ def run(args) -> int:
         return 0
     print(f"{s['source']}\n  format {s['format']} ({' '.join(x for x in (s['app'], s['app_version']) if x) or '?'}), device {s['device'] or '?'}, "
           f"platform {s['platform'] or '?'}")
+    if s["read_as"]:
+        print(f"  read as: {s['read_as']}")
     print(f"  start {s['start_utc'] or 'unknown (no absolute clock)'}, duration {s['duration_s']:.1f} s")
     if s["clock"]:
         print(f"  clock: {s['clock']}")

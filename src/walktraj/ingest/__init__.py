@@ -152,6 +152,13 @@ def _check_head(label, head: bytes) -> str:
     return _first_line(head)
 
 
+def _whole_export(walk: Walk, p: Path) -> Walk:
+    """Say that one file given of a per-sensor export was read as the whole export it belongs to."""
+    walk.meta.extra["read_as"] = (f"{p.name} is one file of the {walk.meta.format} export in {p.parent}: "
+                                  "the whole export was read")
+    return walk
+
+
 def _load_file(p: Path, head: bytes) -> Walk:
     line = _check_head(p, head)
     if is_sensorlog_header(line):
@@ -162,13 +169,13 @@ def _load_file(p: Path, head: bytes) -> Walk:
         return read_plain(Container.from_files(p.parent, [p.name, "gps.csv"]), p.name)
     if is_sensorlogger_header(line) or is_sensorlogger_metadata(line):
         # one file of a Sensor Logger export: its siblings belong to it (gravity, metadata ...)
-        return read_sensorlogger(Container.from_dir(p.parent), "")
+        return _whole_export(read_sensorlogger(Container.from_dir(p.parent), ""), p)
     if is_phyphox_header(line):
         # a per-sensor file of a phyphox export: the export it belongs to (as for Sensor Logger)
         acc = p.parent / "Accelerometer.csv"
         if p.name in SENSOR_FILES[:4] and acc.is_file() and is_phyphox_header(_first_line(_head(acc, 4096))):
             names = [*SENSOR_FILES, "meta/time.csv", "meta/device.csv"]
-            return read_phyphox_folder(Container.from_files(p.parent, names), "")
+            return _whole_export(read_phyphox_folder(Container.from_files(p.parent, names), ""), p)
         return read_phyphox_file(p, p.read_bytes())
     if is_oxford_validation(head):
         return read_oxford_validation(p, p.read_bytes())

@@ -261,6 +261,15 @@ class OutputError(ValueError):
     """The output folder cannot be used (a file of that name exists, no permission)."""
 
 
+def os_error_line(e: OSError, path=None) -> str:
+    """One line for a file-system error: the path (``e``'s own, else ``path``) and the system's
+    words, no exception name."""
+    what = e.strerror or str(e)
+    what = what[:1].lower() + what[1:]
+    where = e.filename if e.filename is not None else path
+    return f"{where}: {what}" if where is not None else what
+
+
 def _error_line(e: BaseException, path) -> str:
     """One line for a log that failed: what was wrong, naming the file, without exception names."""
     msg = str(e).replace("\n", " ").strip()
@@ -269,8 +278,7 @@ def _error_line(e: BaseException, path) -> str:
     if isinstance(e, ValueError):  # the library's own checks: a sentence about the input
         return (msg if str(path) in msg else f"{path}: {msg}")[:500]
     if isinstance(e, OSError):
-        where = e.filename if e.filename is not None else path
-        return f"{where}: {e.strerror or msg}"[:500]
+        return os_error_line(e, path)[:500]
     # A bug: still one line, with the kind of error and the file, so a batch can go on.
     return f"{path}: internal error ({type(e).__name__}: {msg[:400]}); WALKTRAJ_DEBUG=1 shows the traceback"
 

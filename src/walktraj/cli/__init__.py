@@ -69,14 +69,6 @@ def _outage_words(argv: list[str]) -> list[str]:
     return out
 
 
-def _os_message(e: OSError) -> str:
-    """One line for a file-system error: the path and the system's words, no exception name."""
-    what = e.strerror or str(e)
-    if e.filename is not None:
-        return f"{e.filename}: {what[:1].lower() + what[1:]}"
-    return what
-
-
 def main(argv=None) -> int:
     from ..datasets import DataError
     from ..ingest import LogFormatError
@@ -97,7 +89,9 @@ def main(argv=None) -> int:
         print(f"walktraj {args.command}: error: {e}", file=sys.stderr)
         return 2
     except OSError as e:  # a missing, unreadable or unwritable file or folder
-        print(f"walktraj {args.command}: error: {_os_message(e)}", file=sys.stderr)
+        from ..pipeline import os_error_line
+
+        print(f"walktraj {args.command}: error: {os_error_line(e)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("walktraj: interrupted", file=sys.stderr)

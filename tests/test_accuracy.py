@@ -165,3 +165,13 @@ def test_withheld_blocks_with_exact_fixes_measure_the_dead_reckoning(tmp_path):
     rows = {(m, k): v for m, k, v in accuracy.withheld_track_errors(w, fusion.prepare(w))}
     assert rows[("ours", "track RMSE vs withheld fixes")] < 1.0
     assert rows[("raw GPS", "track max error vs withheld fixes")] > rows[("ours", "track max error vs withheld fixes")]
+
+
+def test_outage_drift_leaves_out_the_error_the_fixes_set(tmp_path):
+    # A GPS offset of ~15 m that hardly changes (correlation time 1e6 s): the track starts the
+    # outage that far off, so the end error is large, but the dead reckoning adds little to it.
+    df = pd.DataFrame(_evaluate(tmp_path, gps_sigma_m=15.0, gps_tau_s=1e6).rows)
+    for method in ("thesis", "ours"):
+        end = df[(df.method == method) & (df.metric == "outage end error")].value.item()
+        drift = df[(df.method == method) & (df.metric == "outage drift")].value.item()
+        assert end > 20.0 and 0.0 <= drift < 10.0  # % of the distance walked in the outage

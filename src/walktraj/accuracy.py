@@ -184,10 +184,18 @@ def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=No
         walked = float(np.interp(t_end, truth.t, cum) - np.interp(a, truth.t, cum))
         walked_in[(a, b)] = walked
         xe, xn = np.interp(t_end, truth.t, te), np.interp(t_end, truth.t, tn)
+        # The drift: how much the error grows from the last fix before the outage to its end, i.e.
+        # what the dead reckoning adds; the error it starts from is the fixes' (the GPS floor's).
+        t_last = float(w.gps.t[before[-1]])
+        walked_drift = float(np.interp(t_end, truth.t, cum) - np.interp(t_last, truth.t, cum))
+        se, sn = np.interp(t_last, truth.t, te), np.interp(t_last, truth.t, tn)
         for method, tr in causal.items():
             # the track's last position before the first fix after the outage is used
             e, n = tr.at(t_end - 1e-3)
             add(method, "outage end error", 100.0 * np.hypot(e - xe, n - xn) / walked, "% of distance in outage")
+            e0, n0 = tr.at(t_last)
+            add(method, "outage drift", 100.0 * np.hypot((e - xe) - (e0 - se), (n - xn) - (n0 - sn)) / walked_drift,
+                "% of distance in outage")
         k = before[-1]
         add("raw GPS", "outage end error", 100.0 * np.hypot(ge[k] - xe, gn[k] - xn) / walked,
             "% of distance in outage")

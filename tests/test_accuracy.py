@@ -175,3 +175,26 @@ def test_outage_drift_leaves_out_the_error_the_fixes_set(tmp_path):
         end = df[(df.method == method) & (df.metric == "outage end error")].value.item()
         drift = df[(df.method == method) & (df.metric == "outage drift")].value.item()
         assert end > 20.0 and 0.0 <= drift < 10.0  # % of the distance walked in the outage
+
+
+def test_oracle_runs_first_run_is_ours_as_evaluated(tmp_path):
+    cfg = S.suite(2, duration_s=60.0, outage_s=20.0)[1]
+    it = S.write_suite(tmp_path, [cfg])[0]
+    args = (it["log"], it["truth"], it["gyro_calibration"], it["compass_calibration"], cfg.name)
+    ev = pd.DataFrame(accuracy.evaluate_synthetic(*args).rows)
+    ratio = accuracy.rmse_ratio(ev)
+    want = ratio[ratio.method == "ours"].value.item()
+    oracle = pd.DataFrame(accuracy.oracle_runs(*args))
+    got = oracle[(oracle.variant == "ours") & (oracle.metric == "track RMSE ratio")].value.item()
+    assert np.isclose(got, want, rtol=1e-9)
+    drift = ev[(ev.method == "ours") & (ev.metric == "outage drift")].value.item()
+    assert np.isclose(oracle[(oracle.variant == "ours") & (oracle.metric == "outage drift")].value.item(), drift)
+
+
+def test_oracle_trusting_the_true_inputs_drifts_less_than_ours(tmp_path):
+    cfg = S.suite(2, duration_s=60.0, outage_s=20.0)[1]
+    it = S.write_suite(tmp_path, [cfg])[0]
+    o = pd.DataFrame(accuracy.oracle_runs(it["log"], it["truth"], it["gyro_calibration"], it["compass_calibration"]))
+    drift = o[o.metric == "outage drift"].set_index("variant").value
+    assert set(drift.index) == set(accuracy.ORACLE_VARIANTS)
+    assert drift[accuracy.ORACLE_VARIANTS[-1]] < drift["ours"]

@@ -96,6 +96,53 @@ def _floor_rows(config, truth, gps_t, walked_m: dict) -> list[tuple[str, float, 
     return out
 
 
+@dataclass
+class _Outage:
+    """One GPS outage of a synthetic walk, with what scoring a track at its end needs."""
+
+    start_s: float
+    end_s: float
+    t_end: float      # the first fix after the outage (s)
+    t_last: float     # the last fix before it (s)
+    walked_m: float   # true distance walked from the outage's start to t_end
+    drift_m: float    # ... from t_last to t_end
+    xe: float         # true position at t_end (m)
+    xn: float
+    se: float         # true position at t_last (m)
+    sn: float
+    before: np.ndarray  # indices of the fixes before the outage
+
+    def score(self, tr) -> tuple[float, float]:
+        """(end error, drift) of a causal track, both % of the distance walked.
+
+        The end error is the distance from the truth just before the first fix after the outage;
+        the drift is how much the error grew from the last fix before it, i.e. what the dead
+        reckoning added to the error the fixes had set.
+        """
+        e, n = tr.at(self.t_end - 1e-3)
+        e0, n0 = tr.at(self.t_last)
+        end = 100.0 * np.hypot(e - self.xe, n - self.xn) / self.walked_m
+        drift = 100.0 * np.hypot((e - self.xe) - (e0 - self.se), (n - self.xn) - (n0 - self.sn)) / self.drift_m
+        return float(end), float(drift)
+
+
+def _outages(gps_t, truth, te, tn, cum) -> list[_Outage]:
+    """The walk's outages that have a fix on both sides, on the local plane of ``te, tn``."""
+    out = []
+    for a, b in truth.gps_outages:
+        after = gps_t[gps_t >= b]
+        before = np.flatnonzero(gps_t < a)
+        if not len(after) or not len(before):
+            continue
+        t_end, t_last = float(after[0]), float(gps_t[before[-1]])
+        c_end = np.interp(t_end, truth.t, cum)
+        out.append(_Outage(a, b, t_end, t_last, float(c_end - np.interp(a, truth.t, cum)),
+                           float(c_end - np.interp(t_last, truth.t, cum)),
+                           float(np.interp(t_end, truth.t, te)), float(np.interp(t_end, truth.t, tn)),
+                           float(np.interp(t_last, truth.t, te)), float(np.interp(t_last, truth.t, tn)), before))
+    return out
+
+
 def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=None, name: str = "",
                        config=None) -> SyntheticResult:
     """Run both methods on one synthetic log and measure them against its truth.
@@ -175,31 +222,16 @@ def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=No
 
     # The end of each GPS outage of the walk: the error at the first fix after it.
     walked_in = {}
-    for a, b in truth.gps_outages:
-        after = w.gps.t[w.gps.t >= b]
-        before = np.flatnonzero(w.gps.t < a)
-        if not len(after) or not len(before):
-            continue
-        t_end = float(after[0])
-        walked = float(np.interp(t_end, truth.t, cum) - np.interp(a, truth.t, cum))
-        walked_in[(a, b)] = walked
-        xe, xn = np.interp(t_end, truth.t, te), np.interp(t_end, truth.t, tn)
-        # The drift: how much the error grows from the last fix before the outage to its end, i.e.
-        # what the dead reckoning adds; the error it starts from is the fixes' (the GPS floor's).
-        t_last = float(w.gps.t[before[-1]])
-        walked_drift = float(np.interp(t_end, truth.t, cum) - np.interp(t_last, truth.t, cum))
-        se, sn = np.interp(t_last, truth.t, te), np.interp(t_last, truth.t, tn)
+    for o in _outages(w.gps.t, truth, te, tn, cum):
+        walked_in[(o.start_s, o.end_s)] = o.walked_m
         for method, tr in causal.items():
-            # the track's last position before the first fix after the outage is used
-            e, n = tr.at(t_end - 1e-3)
-            add(method, "outage end error", 100.0 * np.hypot(e - xe, n - xn) / walked, "% of distance in outage")
-            e0, n0 = tr.at(t_last)
-            add(method, "outage drift", 100.0 * np.hypot((e - xe) - (e0 - se), (n - xn) - (n0 - sn)) / walked_drift,
-                "% of distance in outage")
-        k = before[-1]
-        add("raw GPS", "outage end error", 100.0 * np.hypot(ge[k] - xe, gn[k] - xn) / walked,
+            end, drift = o.score(tr)
+            add(method, "outage end error", end, "% of distance in outage")
+            add(method, "outage drift", drift, "% of distance in outage")
+        k = o.before[-1]
+        add("raw GPS", "outage end error", 100.0 * np.hypot(ge[k] - o.xe, gn[k] - o.xn) / o.walked_m,
             "% of distance in outage")
-        add("truth", "outage length", t_end - a, "s")
+        add("truth", "outage length", o.t_end - o.start_s, "s")
     if config is not None:
         for metric, value, unit in _floor_rows(config, truth, w.gps.t, walked_in):
             add("GPS floor", metric, value, unit)
@@ -218,6 +250,97 @@ def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=No
         add(method, "heading median |error|", np.median(np.abs(d)), "deg")
         add(method, "heading 95th percentile |error|", np.percentile(np.abs(d), 95), "deg")
     return SyntheticResult(name, rows, herr)
+
+
+#: The runs of :func:`oracle_runs`: our EKF, then with parts of its dead reckoning replaced by
+#: the truth.
+ORACLE_VARIANTS = ("ours", "true step lengths", "true phone heading as compass", "true direction and step lengths",
+                   "true direction and step lengths, trusted")
+
+#: The EKF's dead-reckoning noise terms (:class:`walktraj.fusion.EKFNoise`), and the factor the
+#: "trusted" oracle run divides each of them by: told that its heading, steps and compass are
+#: about exact, the filter learns little of them from the fixes.
+DR_NOISE_FIELDS = ("heading_rw_deg_sqrt_s", "turn_scale_frac", "bias_rw_rad_s_sqrt_s", "step_frac",
+                   "scale_rw_per_sqrt_s", "pos_rw_m_sqrt_s", "compass_deg", "compass_offset_deg",
+                   "compass_offset_rw_deg_sqrt_s", "init_bias_rad_s", "init_scale")
+TRUSTED_DR_FACTOR = 10.0
+
+
+def oracle_runs(log, truth, gyro_calibration=None, compass_calibration=None, name: str = "") -> list[dict]:
+    """Our EKF on a synthetic walk again, with parts of its dead reckoning replaced by the truth.
+
+    It says whether better sensors would bring the track nearer the GPS floor:
+
+    * "true step lengths": every detected step gets the length of the true step nearest it;
+    * "true phone heading as compass": each compass update is the true heading of the phone's top
+      (an ideal compass; the hand still points the phone a little off the way it walks, and that
+      offset wanders);
+    * "true direction and step lengths": the true step lengths, and the true direction of travel
+      for the gyro's heading changes and for the compass;
+    * "..., trusted": the same, with each of the filter's dead-reckoning noise terms
+      (:data:`DR_NOISE_FIELDS`) divided by :data:`TRUSTED_DR_FACTOR`.
+
+    In the other runs the filter is not told: its noise model is unchanged, so it still learns
+    its heading, step scale and compass offset from the fixes.
+
+    Parameters
+    ----------
+    log, gyro_calibration, compass_calibration : path-like
+        The files :func:`walktraj.simulate.write_suite` wrote.
+    truth : walktraj.simulate.Truth
+    name : str
+
+    Returns
+    -------
+    list of dict
+        Rows (walk, variant, metric, value, unit): "track RMSE ratio" (the smoothed track's RMSE
+        over the raw GPS RMSE, x raw GPS), "outage end error" and "outage drift" (the forward
+        filter, % of the distance walked in the outage; see :class:`_Outage`).
+    """
+    from dataclasses import replace
+
+    from . import fusion, load
+
+    w = load(log)
+    src = fusion.prepare(w, load(gyro_calibration) if gyro_calibration is not None else None,
+                         load(compass_calibration) if compass_calibration is not None else None)
+    te, tn = src.plane.to_enu(truth.lat, truth.lon)
+    cum = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(te), np.diff(tn)))])
+    ge, gn = src.plane.to_enu(w.gps.lat, w.gps.lon)
+    gps_rmse = float(np.sqrt(np.mean((ge - np.interp(w.gps.t, truth.t, te)) ** 2
+                                     + (gn - np.interp(w.gps.t, truth.t, tn)) ** 2)))
+    # each detected step's nearest true step
+    ts, tt = src.steps.times_s, truth.step_times
+    j = np.clip(np.searchsorted(tt, ts), 1, len(tt) - 1)
+    j = np.where(np.abs(tt[j - 1] - ts) < np.abs(tt[j] - ts), j - 1, j)
+    true_lengths = replace(src, step_lengths_m=truth.step_lengths_m[j])
+    outages = _outages(w.gps.t, truth, te, tn, cum)
+    rows = []
+    default = fusion.EKFNoise()
+    trusted = replace(default, **{f: getattr(default, f) / TRUSTED_DR_FACTOR for f in DR_NOISE_FIELDS})
+    for variant in ORACLE_VARIANTS:
+        true_direction = variant.startswith("true direction")
+        inp = fusion.ekf_inputs(src if variant in ("ours", "true phone heading as compass") else true_lengths)
+        if variant == "true phone heading as compass" or true_direction:
+            key = truth.phone_heading_deg if variant == "true phone heading as compass" else truth.walk_heading_deg
+            ok = np.isfinite(inp.compass_rad)
+            compass = inp.compass_rad.copy()
+            compass[ok] = np.radians(interp_angle(inp.t[ok], truth.t, key))
+            inp = replace(inp, compass_rad=compass)
+        if true_direction:
+            h = np.interp(inp.t, truth.t, np.unwrap(np.radians(truth.walk_heading_deg)))
+            inp = replace(inp, dh_rad=np.r_[0.0, np.diff(h)])
+        noise = trusted if variant.endswith("trusted") else default
+        tr = fusion.ekf(inp, noise, smooth=True).track()
+        err2 = (tr.east_m - np.interp(tr.t, truth.t, te)) ** 2 + (tr.north_m - np.interp(tr.t, truth.t, tn)) ** 2
+        rows.append({"walk": name, "variant": variant, "metric": "track RMSE ratio",
+                     "value": float(np.sqrt(np.mean(err2))) / gps_rmse, "unit": "x raw GPS"})
+        causal = fusion.ekf(inp, noise, smooth=False).track()
+        for o in outages:
+            for metric, v in zip(("outage end error", "outage drift"), o.score(causal)):
+                rows.append({"walk": name, "variant": variant, "metric": metric, "value": v,
+                             "unit": "% of distance in outage"})
+    return rows
 
 
 #: On a real walk with good GPS, outages are made by withholding the fixes of windows this long

@@ -128,10 +128,12 @@ def test_synthetic_walk_gets_gps_floor_rows_below_raw_gps(tmp_path):
     df = pd.DataFrame(accuracy.evaluate_synthetic(it["log"], it["truth"], it["gyro_calibration"],
                                                   it["compass_calibration"], cfg.name, config=cfg).rows)
     floor = df[df.method == "GPS floor"].set_index("metric").value
-    assert set(floor.index) == {"track RMSE ratio", "outage end error"}
-    assert 0.0 < floor["track RMSE ratio"] < 1.0 and floor["outage end error"] > 0.0
+    assert set(floor.index) == {"track RMSE", "track RMSE ratio", "outage end error"}
+    assert 0.0 < floor["track RMSE ratio"] < 1.0 and floor["outage end error"] > 0.0 and floor["track RMSE"] > 0.0
     t = accuracy.targets_table(df)
-    assert np.isclose(t.loc[t.unit == "x raw GPS", "GPS floor (RMS over walks)"].item(), floor["track RMSE ratio"])
+    # the track's floor against the targets: its RMSE in metres over the walk's raw GPS RMSE
+    raw = df[(df.method == "raw GPS") & (df.metric == "track RMSE")].value.item()
+    assert np.isclose(t.loc[t.unit == "x raw GPS", "GPS floor (RMS over walks)"].item(), floor["track RMSE"] / raw)
     assert np.isnan(t.loc[t.unit == "%", "GPS floor (RMS over walks)"]).all()  # steps and distance: no floor
     assert (t["RMS over walks"] >= t["median"] - 1e-12).all()  # one walk: RMS = |value| = median
 
@@ -196,5 +198,25 @@ def test_oracle_trusting_the_true_inputs_drifts_less_than_ours(tmp_path):
     it = S.write_suite(tmp_path, [cfg])[0]
     o = pd.DataFrame(accuracy.oracle_runs(it["log"], it["truth"], it["gyro_calibration"], it["compass_calibration"]))
     drift = o[o.metric == "outage drift"].set_index("variant").value
+    assert set(drift.index) == set(accuracy.ORACLE_VARIANTS[:-1])  # no config: no ideal run
+    assert drift["true direction and step lengths, trusted"] < drift["ours"]
+
+
+def test_oracle_ideal_run_needs_the_config_and_drifts_less_than_ours(tmp_path):
+    cfg = S.suite(2, duration_s=60.0, outage_s=20.0)[1]
+    it = S.write_suite(tmp_path, [cfg])[0]
+    o = pd.DataFrame(accuracy.oracle_runs(it["log"], it["truth"], it["gyro_calibration"], it["compass_calibration"],
+                                          config=cfg))
+    drift = o[o.metric == "outage drift"].set_index("variant").value
     assert set(drift.index) == set(accuracy.ORACLE_VARIANTS)
-    assert drift[accuracy.ORACLE_VARIANTS[-1]] < drift["ours"]
+    assert drift["ideal: trusted, exact GPS error model"] < drift["ours"]
+
+
+def test_track_ratio_rms_over_walks_is_a_ratio_of_rms_errors():
+    # Two walks: ours 1 m over raw 1 m, and 2 m over raw 10 m. The RMS of the per-walk ratios
+    # would be sqrt((1 + 0.04) / 2) = 0.72; the ratio of the RMS errors is sqrt(5 / 101) = 0.222.
+    rows = [{"walk": w, "method": m, "metric": "track RMSE", "value": v, "unit": "m", "rate_hz": 50.0}
+            for w, m, v in (("a", "ours", 1.0), ("a", "raw GPS", 1.0), ("b", "ours", 2.0), ("b", "raw GPS", 10.0))]
+    t = accuracy.targets_table(pd.DataFrame(rows))
+    row = t[t.unit == "x raw GPS"].iloc[0]
+    assert np.isclose(row["RMS over walks"], np.sqrt(5.0 / 101.0)) and np.isclose(row["median"], 0.6)

@@ -88,7 +88,9 @@ def _floor_rows(config, truth, gps_t, walked_m: dict) -> list[tuple[str, float, 
     sig = config.gps_sigma_m * gps_error_scale(t, truth.gps_outages)
     out = []
     raw_rms = float(np.sqrt(np.mean(2.0 * sig ** 2)))  # the raw fixes' expected RMS error
-    out.append(("track RMSE ratio", gps_offset_floor(t, sig, config.gps_tau_s) / raw_rms, "x raw GPS"))
+    floor_m = gps_offset_floor(t, sig, config.gps_tau_s)
+    out.append(("track RMSE", floor_m, "m"))
+    out.append(("track RMSE ratio", floor_m / raw_rms, "x raw GPS"))
     for (a, _), walked in walked_m.items():
         before = t < a
         out.append(("outage end error", 100.0 * gps_offset_floor(t[before], sig[before], config.gps_tau_s) / walked,
@@ -255,7 +257,7 @@ def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=No
 #: The runs of :func:`oracle_runs`: our EKF, then with parts of its dead reckoning replaced by
 #: the truth.
 ORACLE_VARIANTS = ("ours", "true step lengths", "true phone heading as compass", "true direction and step lengths",
-                   "true direction and step lengths, trusted")
+                   "true direction and step lengths, trusted", "ideal: trusted, exact GPS error model")
 
 #: The EKF's dead-reckoning noise terms (:class:`walktraj.fusion.EKFNoise`), and the factor the
 #: "trusted" oracle run divides each of them by: told that its heading, steps and compass are
@@ -266,7 +268,8 @@ DR_NOISE_FIELDS = ("heading_rw_deg_sqrt_s", "turn_scale_frac", "bias_rw_rad_s_sq
 TRUSTED_DR_FACTOR = 10.0
 
 
-def oracle_runs(log, truth, gyro_calibration=None, compass_calibration=None, name: str = "") -> list[dict]:
+def oracle_runs(log, truth, gyro_calibration=None, compass_calibration=None, name: str = "",
+                config=None) -> list[dict]:
     """Our EKF on a synthetic walk again, with parts of its dead reckoning replaced by the truth.
 
     It says whether better sensors would bring the track nearer the GPS floor:
@@ -278,7 +281,12 @@ def oracle_runs(log, truth, gyro_calibration=None, compass_calibration=None, nam
     * "true direction and step lengths": the true step lengths, and the true direction of travel
       for the gyro's heading changes and for the compass;
     * "..., trusted": the same, with each of the filter's dead-reckoning noise terms
-      (:data:`DR_NOISE_FIELDS`) divided by :data:`TRUSTED_DR_FACTOR`.
+      (:data:`DR_NOISE_FIELDS`) divided by :data:`TRUSTED_DR_FACTOR`;
+    * "ideal: ...": the trusted run told the simulator's exact GPS error model as well (each
+      fix's true sigma, no white part, the true correlation time; needs ``config``). It is
+      nearly the estimator :func:`gps_offset_floor` describes (its correlated-error state keeps
+      one sigma, the median fix's), so in expectation it comes close to the GPS floor: what it
+      scores on a suite shows how far a suite's realised figures scatter around the floor.
 
     In the other runs the filter is not told: its noise model is unchanged, so it still learns
     its heading, step scale and compass offset from the fixes.
@@ -289,6 +297,9 @@ def oracle_runs(log, truth, gyro_calibration=None, compass_calibration=None, nam
         The files :func:`walktraj.simulate.write_suite` wrote.
     truth : walktraj.simulate.Truth
     name : str
+    config : walktraj.simulate.SimConfig, optional
+        The walk's configuration (its GPS error statistics), for the ideal run; without it that
+        run is left out.
 
     Returns
     -------
@@ -319,7 +330,10 @@ def oracle_runs(log, truth, gyro_calibration=None, compass_calibration=None, nam
     default = fusion.EKFNoise()
     trusted = replace(default, **{f: getattr(default, f) / TRUSTED_DR_FACTOR for f in DR_NOISE_FIELDS})
     for variant in ORACLE_VARIANTS:
-        true_direction = variant.startswith("true direction")
+        ideal = variant.startswith("ideal")
+        if ideal and config is None:
+            continue
+        true_direction = variant.startswith("true direction") or ideal
         inp = fusion.ekf_inputs(src if variant in ("ours", "true phone heading as compass") else true_lengths)
         if variant == "true phone heading as compass" or true_direction:
             key = truth.phone_heading_deg if variant == "true phone heading as compass" else truth.walk_heading_deg
@@ -331,6 +345,14 @@ def oracle_runs(log, truth, gyro_calibration=None, compass_calibration=None, nam
             h = np.interp(inp.t, truth.t, np.unwrap(np.radians(truth.walk_heading_deg)))
             inp = replace(inp, dh_rad=np.r_[0.0, np.diff(h)])
         noise = trusted if variant.endswith("trusted") else default
+        if ideal:
+            from .simulate import gps_error_scale
+
+            fix = np.isfinite(inp.gps_sd)
+            sd = inp.gps_sd.copy()
+            sd[fix] = config.gps_sigma_m * gps_error_scale(inp.t[fix], truth.gps_outages)
+            inp = replace(inp, gps_sd=sd, gps_white_sd=1e-3)  # (a white part of zero: 1 mm)
+            noise = replace(trusted, gps_tau_s=config.gps_tau_s, gps_floor_m=1e-3)
         tr = fusion.ekf(inp, noise, smooth=True).track()
         err2 = (tr.east_m - np.interp(tr.t, truth.t, te)) ** 2 + (tr.north_m - np.interp(tr.t, truth.t, tn)) ** 2
         rows.append({"walk": name, "variant": variant, "metric": "track RMSE ratio",
@@ -575,7 +597,8 @@ def rmse_ratio(df: pd.DataFrame) -> pd.DataFrame:
     """Per walk and method, track RMSE divided by the raw GPS RMSE of the same walk (and the GPS
     floor's ratio, when the rows hold it)."""
     r = df[df.metric == "track RMSE"].pivot(index="walk", columns="method", values="value")
-    out = r.drop(columns="raw GPS").div(r["raw GPS"], axis=0)
+    # (the floor's ratio is given below as expected over expected, not over this walk's raw RMSE)
+    out = r.drop(columns=["raw GPS", "GPS floor"], errors="ignore").div(r["raw GPS"], axis=0)
     out = out.reset_index().melt(id_vars="walk", var_name="method", value_name="value").assign(
         metric="track RMSE ratio", unit="x raw GPS")
     # ratios measured directly (the GPS floor's, an expected RMS over an expected RMS) join them
@@ -591,16 +614,27 @@ def targets_table(df: pd.DataFrame) -> pd.DataFrame:
     walks`` (both mean squares): no method using the walks' fixes, however good its dead
     reckoning, gets below it on average. A median can (a walk's realised error scatters around
     its expected RMS), so the floor is not compared with the median.
+
+    For the track ratio both are ratios of root mean squares: the RMS over the walks of the
+    track's RMSE (m), ours or the floor's, over the RMS over the walks of the raw GPS RMSE. The
+    RMS of the per-walk ratios would not do: a walk whose fixes happen to be good divides by a
+    small number, so even an estimator that reaches the floor scores above it that way.
     """
     both = pd.concat([df[df.metric != "track RMSE ratio"], rmse_ratio(df)], ignore_index=True)
+    metres = df[df.metric == "track RMSE"].pivot(index="walk", columns="method", values="value")
     rows = []
     for metric, (limit, unit, text) in TARGETS.items():
         v = both[(both.metric == metric) & (both.method == "ours")].value.abs()
         f = both[(both.metric == metric) & (both.method == "GPS floor")].value.abs()
+        rms = float(np.sqrt(np.mean(v ** 2)))
+        floor = float(np.sqrt(np.mean(f ** 2))) if len(f) else float("nan")
+        if metric == "track RMSE ratio":
+            raw = float(np.sqrt(np.mean(metres["raw GPS"] ** 2)))
+            rms = float(np.sqrt(np.mean(metres["ours"] ** 2))) / raw
+            floor = float(np.sqrt(np.mean(metres["GPS floor"] ** 2))) / raw if "GPS floor" in metres else float("nan")
         rows.append({"target": text.format(limit), "limit": limit, "unit": unit,
                      "median": float(v.median()), "worst walk": float(v.max()),
-                     "RMS over walks": float(np.sqrt(np.mean(v ** 2))),
-                     "GPS floor (RMS over walks)": float(np.sqrt(np.mean(f ** 2))) if len(f) else float("nan"),
+                     "RMS over walks": rms, "GPS floor (RMS over walks)": floor,
                      "median meets it": bool(v.median() <= limit), "every walk meets it": bool(v.max() <= limit)})
     return pd.DataFrame(rows).set_index("target")
 

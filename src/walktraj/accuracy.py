@@ -606,6 +606,13 @@ def rmse_ratio(df: pd.DataFrame) -> pd.DataFrame:
     return pd.concat([out, given], ignore_index=True) if len(given) else out
 
 
+def pooled_ratio(track_rmse_m, raw_rmse_m) -> float:
+    """RMS over walks of a track's RMSE over the RMS over the same walks of raw GPS's (both m):
+    one ratio for a suite, which a walk with unusually good fixes does not inflate."""
+    a, b = np.asarray(track_rmse_m, dtype=float), np.asarray(raw_rmse_m, dtype=float)
+    return float(np.sqrt(np.mean(a ** 2)) / np.sqrt(np.mean(b ** 2)))
+
+
 def targets_table(df: pd.DataFrame) -> pd.DataFrame:
     """Our method against each target: the median and the worst walk, and whether each meets it.
 
@@ -629,9 +636,8 @@ def targets_table(df: pd.DataFrame) -> pd.DataFrame:
         rms = float(np.sqrt(np.mean(v ** 2)))
         floor = float(np.sqrt(np.mean(f ** 2))) if len(f) else float("nan")
         if metric == "track RMSE ratio":
-            raw = float(np.sqrt(np.mean(metres["raw GPS"] ** 2)))
-            rms = float(np.sqrt(np.mean(metres["ours"] ** 2))) / raw
-            floor = float(np.sqrt(np.mean(metres["GPS floor"] ** 2))) / raw if "GPS floor" in metres else float("nan")
+            rms = pooled_ratio(metres["ours"], metres["raw GPS"])
+            floor = pooled_ratio(metres["GPS floor"], metres["raw GPS"]) if "GPS floor" in metres else float("nan")
         rows.append({"target": text.format(limit), "limit": limit, "unit": unit,
                      "median": float(v.median()), "worst walk": float(v.max()),
                      "RMS over walks": rms, "GPS floor (RMS over walks)": floor,

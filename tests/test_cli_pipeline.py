@@ -630,6 +630,16 @@ def test_track_step_length_sets_the_dead_reckoned_distance(sim, capsys):
     assert main(["track", str(sim["log"]), "--method", "pdr", "--step-length", "0.6", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert np.isclose(out["distance_m"], 0.6 * out["details"]["steps"], rtol=1e-6)
+    assert out["details"]["step_length"] == "fixed 0.60 m"
+
+
+def test_track_says_which_step_length_it_used(sim, capsys):
+    from walktraj import fusion, load, steps
+
+    walk = load(sim["log"])
+    label = steps.resolve_step_lengths(walk, fusion.prepare(walk).steps, "auto").label
+    assert main(["track", str(sim["log"])]) == 0
+    assert f"step length: {label}, mean" in capsys.readouterr().out
 
 
 def test_track_step_length_with_the_thesis_method_says_it_changes_nothing(capsys):

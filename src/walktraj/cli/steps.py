@@ -60,7 +60,7 @@ def run(args) -> int:
     cad = f"{r.cadence_hz:.3f} Hz ({60 * r.cadence_hz:.1f} steps/min)" if np.isfinite(r.cadence_hz) else "-"
     print(f"  cadence {cad}, walking {r.walking_time_s:.1f} s in {len(r.walking)} segment(s)")
     kk = f", K = {k:.3f}" if k is not None else ""
-    print(f"  step length {model}{kk}: mean {mean_len:.3f} m" if r.count else f"  step length {model}{kk}: no steps")
+    print(f"  step length ({sl.label}{kk}): mean {mean_len:.3f} m" if r.count else f"  step length ({sl.label}{kk}): no steps")
     print(f"  distance {dist:.1f} m")
     if walk.pedometer is not None:
         print(f"  phone pedometer: {walk.pedometer.count} steps")

@@ -78,6 +78,8 @@ def _check_outages(outages, walk, log) -> None:
 def run(args) -> int:
     from dataclasses import replace
 
+    import numpy as np
+
     from .. import export, fusion, maps, steps
     from ..ingest import load
     from ..pipeline import trim_track
@@ -93,10 +95,14 @@ def run(args) -> int:
     ccal = _load_cal(args.compass_calibration, "compass_calibration")
     try:
         src = fusion.prepare(walk, gcal, ccal, thesis=method == "thesis")
-        if args.step_length != "auto" and src.steps is not None and src.steps.count:
+        sl = None
+        if src.steps is not None and src.steps.count:
+            # "auto" is what prepare() used already; resolved again only for its label
             sl = steps.resolve_step_lengths(walk, src.steps, args.step_length)
             src = replace(src, step_lengths_m=sl.lengths_m)
         res = fusion.run_track(walk, method, gcal, ccal, gps_outages=args.gps_outage, sources=src)
+        if sl is not None:
+            res.details["step_length"] = sl.label
     except ValueError as e:  # e.g. too short: the message names the log (walk.source) already
         msg = str(e)
         raise UserError(msg if walk.source in msg or str(args.log) in msg else f"{args.log}: {msg}") from None
@@ -155,6 +161,8 @@ def run(args) -> int:
     print(f"  steps {d.get('steps')} ({d.get('steps_method')}), GPS fixes {d.get('gps_fixes')} "
           f"({d.get('gps_withheld')} withheld), gyro bias from {d.get('gyro_bias_source')}, initial heading "
           f"{d.get('initial_heading_deg'):.1f} deg ({d.get('initial_heading_source')})")
+    if method != "thesis" and d.get("step_length"):
+        print(f"  step length: {d['step_length']}, mean {float(np.mean(src.step_lengths_m)):.3f} m")
     if method == "thesis":
         print(f"  speed: {d.get('speed')}")
         if args.step_length != "auto":

@@ -653,3 +653,49 @@ def test_process_pdr_method_writes_the_dead_reckoned_track(sim, tmp_path, capsys
     s = json.loads((tmp_path / "o" / "summary.json").read_text())
     assert s["track"]["method"] == "pdr" and s["steps"]["length_model"] == "Weinberg, default K"
     assert (tmp_path / "o" / "map.html").exists()
+
+
+# ---------------------------------------------------------------- withheld fixes, a gyro that stops early
+
+def test_track_with_every_fix_withheld_fits_nothing_on_them(capsys):
+    # "gps" insists on a step length fitted on the fixes: with all of them withheld there are none
+    assert main(["track", str(THESIS_LOG), "--gps-outage", "0:1000", "--step-length", "gps"]) == 2
+    assert "no GPS stretch good enough" in capsys.readouterr().err
+    assert main(["track", str(THESIS_LOG), "--gps-outage", "0:1000", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)["details"]
+    assert d["step_length"] == "Weinberg, default K (no good GPS)"
+    assert "GPS" not in d["initial_heading_source"]
+
+
+def test_withhold_fixes_takes_the_initial_heading_from_the_kept_fixes_only():
+    from walktraj import fusion, load
+
+    src = fusion.prepare(load(THESIS_LOG), thesis=False)
+    assert "GPS" in src.h0_source  # the thesis walk has good fixes from its start
+    kept = fusion.withhold_fixes(src, [(0.0, 1000.0)])
+    assert "GPS" not in kept.h0_source and kept.h0_deg != src.h0_deg
+    # fixes at the start kept: the same heading, to within what the refitted step lengths change
+    assert np.isclose(fusion.withhold_fixes(src, [(300.0, 360.0)]).h0_deg, src.h0_deg, atol=0.5)
+
+
+def test_a_gyro_that_stops_early_ends_every_track_there_and_says_so(sim):
+    from dataclasses import replace
+
+    from walktraj import fusion, load
+
+    walk = load(sim["log"])
+    cut = float(walk.gyro.t[0]) + 12.0
+    short = replace(walk, gyro=walk.gyro.select(walk.gyro.t <= cut))
+    for method in ("pdr", "ekf"):
+        res = fusion.run_track(short, method)
+        assert res.track.t[-1] <= cut + 1e-9
+        assert any(n.startswith("the gyroscope stops at") for n in res.details["notes"])
+
+
+def test_thesis_method_takes_any_step_length_and_says_it_does_not_use_it(capsys):
+    # the phyphox loop has no good GPS: "gps" would fail for a method that used the step length
+    log = MIRROR / "phyphox-android-loop"
+    assert main(["track", str(log), "--method", "thesis", "--step-length", "gps", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)["details"]
+    assert "--step-length does not change it" in d["step_length_note"]
+    assert not any(n.startswith("no good GPS to calibrate the step length") for n in d["notes"])

@@ -1018,7 +1018,8 @@ def check_long_enough(walk) -> None:
 
 
 #: How each note of :func:`coverage_notes` begins (so a report can pick them out of the others).
-COVERAGE_NOTE_STARTS = ("the gyroscope did not record", "no GPS fix over", "the GPS stops")
+COVERAGE_NOTE_STARTS = ("the gyroscope did not record", "the gyroscope starts", "the gyroscope stops",
+                        "no GPS fix over", "the GPS stops")
 
 
 def coverage_notes(walk) -> list[str]:
@@ -1029,6 +1030,13 @@ def coverage_notes(walk) -> list[str]:
         return shown + (f" and {len(gaps) - 3} more" if len(gaps) > 3 else "")
 
     notes = []
+    ta = walk.accel.t if walk.accel is not None and len(walk.accel) else walk.gyro.t
+    if float(walk.gyro.t[0]) - float(ta[0]) > GAP_NOTE_S:
+        notes.append(f"the gyroscope starts at {walk.gyro.t[0]:.1f} s, {walk.gyro.t[0] - ta[0]:.0f} s after the "
+                     "accelerometer: the track starts there")
+    if float(ta[-1]) - float(walk.gyro.t[-1]) > GAP_NOTE_S:
+        notes.append(f"the gyroscope stops at {walk.gyro.t[-1]:.1f} s, {ta[-1] - walk.gyro.t[-1]:.0f} s before the "
+                     "accelerometer: the track ends there, and the steps after it are not placed on it")
     gg = walk.gyro.gaps()
     if gg:
         notes.append(f"the gyroscope did not record over {spans(gg)}: no turn is integrated there, and "
@@ -1047,6 +1055,10 @@ def coverage_notes(walk) -> list[str]:
 #: A GPS gap longer than this (s), or a GPS that ends this long before the log, is reported
 #: (:func:`coverage_notes`).
 GAP_NOTE_S = 10.0
+
+
+#: How :func:`prepare`'s note on a step length not fitted on the walk's GPS begins.
+STEP_LENGTH_FIT_NOTE = "no good GPS to calibrate the step length"
 
 
 def prepare(walk, gyro_calibration=None, compass_calibration=None, thesis: bool = True) -> WalkSources:
@@ -1082,7 +1094,7 @@ def prepare(walk, gyro_calibration=None, compass_calibration=None, thesis: bool 
     sl = st.resolve_step_lengths(walk, res, "auto")
     lengths = sl.lengths_m
     if res.count and sl.model != "gps":
-        notes.append(f"no good GPS to calibrate the step length: Weinberg K = {st.WEINBERG_K_DEFAULT}")
+        notes.append(f"{STEP_LENGTH_FIT_NOTE}: Weinberg K = {st.WEINBERG_K_DEFAULT}")
     tres = None
     try:
         tres = st.detect_steps(walk, "thesis") if thesis else None
@@ -1233,8 +1245,12 @@ def pdr_track(src: WalkSources) -> Track:
     if src.steps is None or not src.steps.count:
         return Track(src.t_gyro[:1], np.zeros(1), np.zeros(1), "gyro dead reckoning",
                      (src.plane.lat0, src.plane.lon0) if src.plane else None)
-    tr = dead_reckon_steps(src.steps.times_s, src.step_lengths_m, src.t_gyro, wrap360(gyro_heading_deg(src)),
-                           label="gyro dead reckoning")
+    # only the steps the gyroscope saw: outside its span the heading is unknown (the EKF's track
+    # ends there too)
+    ts = src.steps.times_s
+    inside = (ts >= src.t_gyro[0]) & (ts <= src.t_gyro[-1])
+    tr = dead_reckon_steps(ts[inside], np.asarray(src.step_lengths_m)[inside], src.t_gyro,
+                           wrap360(gyro_heading_deg(src)), label="gyro dead reckoning")
     return replace(tr, origin=(src.plane.lat0, src.plane.lon0) if src.plane else None)
 
 
@@ -1429,7 +1445,9 @@ def run_track(walk, method: str = "ekf", gyro_calibration=None, compass_calibrat
     src = sources or prepare(walk, gyro_calibration, compass_calibration, thesis=method == "thesis")
     keep = gps_mask(src.gps_t, gps_outages)
     origin = (src.plane.lat0, src.plane.lon0) if src.plane else None
-    details = {"notes": list(src.notes), "gyro_bias_source": src.bias_source,
+    # the thesis' fusion takes no step length from the fitted model: that note is not about it
+    notes = [n for n in src.notes if not (method == "thesis" and n.startswith(STEP_LENGTH_FIT_NOTE))]
+    details = {"notes": notes, "gyro_bias_source": src.bias_source,
                "initial_heading_deg": src.h0_deg, "initial_heading_source": src.h0_source,
                "steps": int(src.steps.count) if src.steps is not None else 0, "steps_method": "default",
                "gps_fixes": int(len(src.gps_t)), "gps_withheld": int((~keep).sum()),
@@ -1498,19 +1516,29 @@ def outage_windows(gps_t, duration_s: float, spacing_s: float = OUTAGE_SPACING_S
     return [(float(a), float(a + duration_s)) for a in starts]
 
 
-def withhold_fixes(src: WalkSources, outages) -> WalkSources:
+def withhold_fixes(src: WalkSources, outages, step_length="auto") -> WalkSources:
     """The sources as a walk without the GPS fixes in ``outages`` would have given them.
 
-    Of everything :func:`prepare` computes, only the step lengths are fitted on GPS (Weinberg's K,
-    :func:`walktraj.steps.calibrate_weinberg`): they are fitted again on the kept fixes alone, so
-    an evaluation against withheld fixes does not use them twice. (The GPS white-noise level is
-    measured on the kept fixes by :func:`ekf_inputs` given ``gps_keep``.)
+    Of everything :func:`prepare` computes, two things are fitted on GPS: the step lengths
+    (Weinberg's K, :func:`walktraj.steps.calibrate_weinberg`) and the initial heading
+    (:func:`initial_heading_from_gps`). Both are computed again on the kept fixes alone, so an
+    evaluation against withheld fixes does not use them twice, and a track asked to withhold
+    fixes uses them for nothing. (The GPS white-noise level is measured on the kept fixes by
+    :func:`ekf_inputs` given ``gps_keep``.)
 
     Parameters
     ----------
     src : WalkSources
     outages : sequence of (start_s, end_s)
         Fixes in ``(start_s, end_s]`` (s) are withheld.
+    step_length : str or float
+        The step-length choice (:func:`walktraj.steps.resolve_step_lengths`), resolved on the kept
+        fixes.
+
+    Raises
+    ------
+    ValueError
+        ``step_length="gps"`` when the kept fixes hold no good GPS stretch.
     """
     from . import steps as st
 
@@ -1518,7 +1546,15 @@ def withhold_fixes(src: WalkSources, outages) -> WalkSources:
     if not len(outages) or walk.gps is None or src.steps is None or not src.steps.count:
         return src
     kept = replace(walk, gps=walk.gps.select(gps_mask(walk.gps.t, outages)))
-    return replace(src, step_lengths_m=st.resolve_step_lengths(kept, src.steps, "auto").lengths_m)
+    lengths = st.resolve_step_lengths(kept, src.steps, step_length).lengths_m
+    keep = gps_mask(src.gps_t, outages)
+    hg = initial_heading_from_gps(src.t_gyro, src.cum_h, src.steps.times_s, lengths, src.gps_t[keep],
+                                  src.gps_e[keep], src.gps_n[keep], src.gps_acc[keep])
+    if hg is not None:
+        h0, h0sd, h0src = hg[0], hg[1], "dead-reckoned track rotated onto the first good GPS fixes"
+    else:
+        h0, h0sd, h0src = initial_heading(kept, src.compass)
+    return replace(src, step_lengths_m=lengths, h0_deg=h0, h0_sd_deg=h0sd, h0_source=h0src)
 
 
 def outage_evaluation(src: WalkSources, durations=OUTAGE_DURATIONS_S, spacing_s: float = OUTAGE_SPACING_S,

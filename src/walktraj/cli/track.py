@@ -96,13 +96,19 @@ def run(args) -> int:
     try:
         src = fusion.prepare(walk, gcal, ccal, thesis=method == "thesis")
         sl = None
-        if src.steps is not None and src.steps.count:
-            # "auto" is what prepare() used already; resolved again only for its label
-            sl = steps.resolve_step_lengths(walk, src.steps, args.step_length)
+        if method != "thesis" and src.steps is not None and src.steps.count:
+            # the step lengths (and the initial heading) from the fixes kept only
+            kept = walk if not args.gps_outage or walk.gps is None else replace(
+                walk, gps=walk.gps.select(fusion.gps_mask(walk.gps.t, args.gps_outage)))
+            sl = steps.resolve_step_lengths(kept, src.steps, args.step_length)
+            src = fusion.withhold_fixes(src, args.gps_outage, args.step_length)
             src = replace(src, step_lengths_m=sl.lengths_m)
         res = fusion.run_track(walk, method, gcal, ccal, gps_outages=args.gps_outage, sources=src)
         if sl is not None:
             res.details["step_length"] = sl.label
+        elif method == "thesis" and args.step_length != "auto":
+            res.details["step_length_note"] = (f"the thesis fusion runs on {res.details.get('speed')}: "
+                                               "--step-length does not change it")
     except ValueError as e:  # e.g. too short: the message names the log (walk.source) already
         msg = str(e)
         raise UserError(msg if walk.source in msg or str(args.log) in msg else f"{args.log}: {msg}") from None
@@ -165,8 +171,8 @@ def run(args) -> int:
         print(f"  step length: {d['step_length']}, mean {float(np.mean(src.step_lengths_m)):.3f} m")
     if method == "thesis":
         print(f"  speed: {d.get('speed')}")
-        if args.step_length != "auto":
-            print(f"  note: the thesis fusion runs on {d.get('speed')}: --step-length does not change it")
+        if d.get("step_length_note"):
+            print(f"  note: {d['step_length_note']}")
     if method == "ekf":
         print(f"  EKF: {d['gps_used']} GPS updates ({d['gps_rejected']} rejected), {d['compass_used']} compass "
               f"updates ({d['compass_rejected']} rejected), final gyro bias {d['final_gyro_bias_rad_s']:+.4f} rad/s, "

@@ -604,7 +604,7 @@ def test_batch_lists_a_file_of_no_log_format_and_states_failures_once(sim, tmp_p
     (folder / "notes.txt").write_text("walked to the shop\n")
     rc = main(["batch", str(folder), "--out", str(tmp_path / "out"), "--no-figures", "--no-progress"])
     out = capsys.readouterr().out
-    assert rc == 0 and "not a log" in out and "1 of 1 logs processed, 0 failed, 1 files of no known log format" in out
+    assert rc == 0 and "not a log" in out and "1 of 1 logs processed, 0 failed, 1 file of no known log format" in out
     (folder / "empty.csv").write_text("")
     rc = main(["batch", str(folder), "--out", str(tmp_path / "out2"), "--no-figures", "--no-progress"])
     out = capsys.readouterr().out
@@ -699,3 +699,16 @@ def test_thesis_method_takes_any_step_length_and_says_it_does_not_use_it(capsys)
     d = json.loads(capsys.readouterr().out)["details"]
     assert "--step-length does not change it" in d["step_length_note"]
     assert not any(n.startswith("no good GPS to calibrate the step length") for n in d["notes"])
+
+
+def test_unique_id_of_the_folder_searched_when_it_is_itself_the_log(tmp_path):
+    export = tmp_path / "my-phyphox-loop"
+    export.mkdir()
+    assert unique_ids([export], export) == ["my-phyphox-loop"]
+
+
+def test_track_geojson_names_the_log_not_its_path(sim, tmp_path):
+    out = tmp_path / "t.geojson"
+    assert main(["track", str(sim["log"]), "--geojson", str(out)]) == 0
+    text = out.read_text()
+    assert str(sim["log"].parent) not in text and sim["log"].name in text

@@ -251,3 +251,15 @@ def test_add_to_a_damaged_local_manifest_names_its_line(demo, tmp_path):
     log.write_bytes(CONTENT)
     with pytest.raises(DataError, match=r"local\.toml, line 4, column"):
         add_local_walk("mine", log, check=False)
+
+
+def test_local_walk_repeating_a_book_walks_id_is_refused_and_can_be_removed(demo):
+    from walktraj.manifest_edit import remove_local_walk
+
+    d = Path(os.environ[datasets.MANIFEST_ENV])
+    book_id = datasets._parse(d / "walks.toml", local=False)[0].id
+    (d / "local.toml").write_text(f'[[walk]]\nid = "{book_id}"\n')
+    with pytest.raises(DataError, match=f"walk id '{book_id}' is used twice.*walktraj remove {book_id}"):
+        datasets.walks()
+    remove_local_walk(book_id)  # takes the local copy out, leaves the book's walk
+    assert [w.id for w in datasets.walks()].count(book_id) == 1

@@ -60,7 +60,7 @@ def stage_steps(*, walk, options, out: Path, files: dict, layers: dict, gyro_cal
     return {"count": int(result.count), "method": result.method, "cadence_hz": float(result.cadence_hz),
             "walking_time_s": float(result.walking_time_s), "length_model": model,
             "mean_length_m": float(np.mean(lengths)) if len(lengths) else float("nan"),
-            "distance_m": float(np.sum(lengths))}
+            "distance_m": round(float(np.sum(lengths)), 3)}
 
 
 def stage_track(*, walk, options, out: Path, files: dict, layers: dict, gyro_cal, compass_cal, title: str,
@@ -74,7 +74,7 @@ def stage_track(*, walk, options, out: Path, files: dict, layers: dict, gyro_cal
     res = fusion.run_track(walk, method=options.method, sources=src)
     track = res.track
     label = track.label or options.method
-    info = {"method": options.method, "label": label, "distance_m": res.distance_m,
+    info = {"method": options.method, "label": label, "distance_m": round(float(res.distance_m), 3),
             "points": len(track), "trim_start_m": options.trim_start_m, "trim_end_m": options.trim_end_m,
             "details": res.details}
     if options.method == "thesis":

@@ -143,7 +143,14 @@ def _manifest(directory: str, mtimes: tuple) -> tuple[WalkEntry, ...]:
     d = Path(directory)
     entries = _parse(d / "walks.toml", local=False)
     if (d / "local.toml").is_file():
-        entries += _parse(d / "local.toml", local=True)
+        seen = {e.id for e in entries}
+        for e in _parse(d / "local.toml", local=True):
+            if e.id in seen:  # (walktraj add refuses such an id; a hand edit may not)
+                raise DataError(f"{d / 'local.toml'}: walk id {e.id!r} is used twice in the manifest "
+                                f"(walks.toml or local.toml already has it): rename it, or take it out with "
+                                f"`walktraj remove {e.id}`")
+            seen.add(e.id)
+            entries.append(e)
     return tuple(entries)
 
 

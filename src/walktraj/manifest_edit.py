@@ -141,9 +141,10 @@ def remove_local_walk(walk_id: str, data_dir=None) -> Path:
     d = Path(data_dir) if data_dir is not None else datasets.data_dir()
     local = d / "local.toml"
     committed = {w.id for w in datasets._parse(d / "walks.toml", local=False)}
-    if walk_id in committed:
-        raise UnsafeInput(f"walk {walk_id!r} is one of the book's own walks (data/walks.toml), not a local one")
     doc = _read_local(local)
+    # a local entry that repeats a book walk's id (a hand edit) may be removed; the book's may not
+    if walk_id in committed and not any(w.get("id") == walk_id for w in doc["walk"]):
+        raise UnsafeInput(f"walk {walk_id!r} is one of the book's own walks (data/walks.toml), not a local one")
     kept = [w for w in doc["walk"] if w.get("id") != walk_id]
     if len(kept) == len(doc["walk"]):
         raise UnsafeInput(f"no local walk {walk_id!r} in {local} ({_known(doc)})")

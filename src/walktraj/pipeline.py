@@ -238,6 +238,8 @@ def unique_ids(paths: Iterable[Path], root) -> list[str]:
             rel = p.relative_to(root)
         except ValueError:
             rel = Path(p.name)
+        if str(rel) in ("", "."):  # the folder searched is itself one log (a per-sensor export)
+            rel = Path(p.resolve().name)
         base = slugify(str(rel.with_suffix("")) if p.is_file() else str(rel), fallback="walk")[:56].strip("-") or "walk"
         wid, k = base, 2
         while wid in seen:

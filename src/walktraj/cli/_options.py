@@ -27,7 +27,7 @@ def step_length(text: str):
 STEP_LENGTH_HELP = ("step length: auto (default: Weinberg's model, its constant fitted on the log's good GPS "
                     "when it has some), gps (insist on that fit), weinberg (default constant "
                     f"{_steps.WEINBERG_K_DEFAULT:g}), thesis-program ({_steps.THESIS_STEP_PROGRAM_M:.2f} m), "
-                    f"thesis-text ({_steps.THESIS_STEP_TEXT_M:.2f} m), or a length in metres")
+                    f"thesis-text ({_steps.THESIS_STEP_TEXT_M:.2f} m), or a length in metres (0.2-2.5)")
 
 
 def add_step_length_option(p, *aliases: str) -> None:

@@ -51,14 +51,20 @@ def run(args) -> int:
         w = csv.writer(f)
         w.writerow(["walk_id", "ok", "source", "steps", "track_m", "elapsed_s", "error", "notes"])
         for r in results:
+            dist = r.summary.get("track", {}).get("distance_m", "")
             w.writerow([r.walk_id, r.ok, r.source, r.summary.get("steps", {}).get("count", ""),
-                        r.summary.get("track", {}).get("distance_m", ""), r.elapsed_s, r.error, "; ".join(r.notes)])
+                        round(dist, 2) if isinstance(dist, float) else dist, round(r.elapsed_s, 2), r.error,
+                        "; ".join(r.notes)])
     (args.out / "batch.json").write_text(json.dumps([result_dict(r) for r in results], indent=1))
     ok = len(results) - len(failed) - len(skipped)
     print(f"{ok} of {len(results) - len(skipped)} logs processed, {len(failed)} failed"
-          f"{f', {len(skipped)} files of no known log format skipped' if skipped else ''}; "
+          f"{f', {len(skipped)} file{_s(len(skipped))} of no known log format skipped' if skipped else ''}; "
           f"report: {args.out / 'batch.csv'}")
     for r in failed:
         print(f"  FAILED {r.source}: {short_error(r)}")
     # Bad files are reported, not fatal: the exit status says whether any failed (1) or none (0).
     return 1 if failed else 0
+
+
+def _s(n: int) -> str:
+    return "" if n == 1 else "s"

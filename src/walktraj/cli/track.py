@@ -130,7 +130,8 @@ def run(args) -> int:
     if shown is not None:
         layers = {label: (shown.lat, shown.lon, shown.t)}
         if args.geojson:
-            export.write_geojson(args.geojson, layers, {"method": method, "source": str(args.log)})
+            # the log's name, not its path (which may hold a user name) in a file meant for sharing
+            export.write_geojson(args.geojson, layers, {"method": method, "source": Path(args.log).name})
         if args.gpx:
             export.write_gpx(args.gpx, layers, start_utc=walk.meta.start_utc, name=title)
         if args.map:

@@ -390,3 +390,11 @@ def test_sensorlogger_uncalibrated_fallback_units_by_magnitude(tmp_path, platfor
                        skip=("Gravity.csv",))
     w = walktraj.load(folder)
     assert np.allclose(w.accel.z, expected_z) and "Uncalibrated" in w.accel.source
+
+
+def test_phyphox_empty_sensor_file_is_reported_not_skipped_in_silence(tmp_path):
+    folder = phy_export(tmp_path / "p")
+    (folder / "Location.csv").write_text("")
+    w = walktraj.load(folder)
+    assert w.gps is None
+    assert any(r.kind == "empty-file" and "Location.csv is empty" in r.detail for r in w.repairs)

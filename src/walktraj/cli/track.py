@@ -166,7 +166,7 @@ def run(args) -> int:
     print(f"  {repairs_line(walk.repairs)}")
     d = res.details
     print(f"  steps {d.get('steps')} ({d.get('steps_method')}), GPS fixes {d.get('gps_fixes')} "
-          f"({d.get('gps_withheld')} withheld), gyro bias from {d.get('gyro_bias_source')}, initial heading "
+          f"({d.get('gps_withheld')} withheld), gyro bias: {d.get('gyro_bias_source')}, initial heading "
           f"{d.get('initial_heading_deg'):.1f} deg ({d.get('initial_heading_source')})")
     if method != "thesis" and d.get("step_length"):
         print(f"  step length: {d['step_length']}, mean {float(np.mean(src.step_lengths_m)):.3f} m")

@@ -202,11 +202,17 @@ def read_phyphox_folder(c: Container, folder: str = "") -> Walk:
     s = _Streams()
     for name in SENSOR_FILES:
         n = c.find(name, folder)
-        if n is None or not c.read(n).strip():
+        if n is None:
+            continue
+        if not c.read(n).strip():  # said, not skipped in silence: that stream is missing
+            s.repairs.append(Repair("file", "empty-file", 1, f"{c.label(n)} is empty: no data read from it"))
             continue
         head = decode(c.label(n), c.head(n, 4096)).split("\n", 1)[0]
         if is_phyphox_header(head):
             s.add(c.label(n), c.read(n))
+        else:
+            s.repairs.append(Repair("file", "not-phyphox", 1, f"{c.label(n)} not read: its first line "
+                                    f"{head[:40]!r} is not a phyphox header ('Time (s)', ...)"))
     sub = f"{folder}/meta" if folder else "meta"
     tm = c.find("time.csv", sub)
     dv = c.find("device.csv", sub)

@@ -712,3 +712,10 @@ def test_track_geojson_names_the_log_not_its_path(sim, tmp_path):
     assert main(["track", str(sim["log"]), "--geojson", str(out)]) == 0
     text = out.read_text()
     assert str(sim["log"].parent) not in text and sim["log"].name in text
+
+
+def test_process_one_file_of_an_export_names_the_walk_after_the_export(tmp_path, capsys):
+    log = MIRROR / "phyphox-android-loop" / "Gyroscope.csv"
+    assert main(["process", str(log), "--out", str(tmp_path / "o"), "--no-figures"]) == 0
+    assert json.loads((tmp_path / "o" / "summary.json").read_text())["walk_id"] == "phyphox-android-loop"
+    assert "read as: Gyroscope.csv is one file of the phyphox export" in capsys.readouterr().out

@@ -25,7 +25,11 @@ def run(args) -> int:
 
     if not args.log.exists():
         raise UserError(f"{args.log}: no such file or folder")
-    wid = args.walk_id or slugify(args.log.stem if args.log.is_file() else args.log.name)
+    from ..ingest import export_folder
+
+    # one file of a per-sensor export is read as the whole export: the walk is named after it
+    named = export_folder(args.log) or args.log
+    wid = args.walk_id or slugify(named.stem if named.is_file() else named.resolve().name)
     try:
         validate_id(wid)
         out = args.out if args.out is not None else child_dir(Path("out"), wid)

@@ -152,6 +152,30 @@ def _check_head(label, head: bytes) -> str:
     return _first_line(head)
 
 
+def _export_kind(p: Path, line: str) -> str | None:
+    """"sensorlogger" or "phyphox" when the file ``p`` (first line ``line``) is one file of a
+    per-sensor export that :func:`load` reads whole, else None."""
+    if is_sensorlogger_header(line) or is_sensorlogger_metadata(line):
+        return "sensorlogger"
+    if is_phyphox_header(line) and p.name in SENSOR_FILES[:4]:
+        acc = p.parent / "Accelerometer.csv"
+        if acc.is_file() and is_phyphox_header(_first_line(_head(acc, 4096))):
+            return "phyphox"
+    return None
+
+
+def export_folder(path) -> Path | None:
+    """The folder of the per-sensor export that ``path`` is one file of (which :func:`load`
+    reads whole), or None (not such a file, or unreadable: :func:`load` says why)."""
+    p = Path(path)
+    try:
+        if not p.is_file():
+            return None
+        return p.parent if _export_kind(p, _first_line(_head(p, 4096))) else None
+    except OSError:
+        return None
+
+
 def _whole_export(walk: Walk, p: Path) -> Walk:
     """Say that one file given of a per-sensor export was read as the whole export it belongs to."""
     walk.meta.extra["read_as"] = (f"{p.name} is one file of the {walk.meta.format} export in {p.parent}: "
@@ -167,15 +191,15 @@ def _load_file(p: Path, head: bytes) -> Walk:
         return read_qtapp(p)
     if is_plain(head):
         return read_plain(Container.from_files(p.parent, [p.name, "gps.csv"]), p.name)
-    if is_sensorlogger_header(line) or is_sensorlogger_metadata(line):
+    kind = _export_kind(p, line)
+    if kind == "sensorlogger":
         # one file of a Sensor Logger export: its siblings belong to it (gravity, metadata ...)
         return _whole_export(read_sensorlogger(Container.from_dir(p.parent), ""), p)
-    if is_phyphox_header(line):
+    if kind == "phyphox":
         # a per-sensor file of a phyphox export: the export it belongs to (as for Sensor Logger)
-        acc = p.parent / "Accelerometer.csv"
-        if p.name in SENSOR_FILES[:4] and acc.is_file() and is_phyphox_header(_first_line(_head(acc, 4096))):
-            names = [*SENSOR_FILES, "meta/time.csv", "meta/device.csv"]
-            return _whole_export(read_phyphox_folder(Container.from_files(p.parent, names), ""), p)
+        names = [*SENSOR_FILES, "meta/time.csv", "meta/device.csv"]
+        return _whole_export(read_phyphox_folder(Container.from_files(p.parent, names), ""), p)
+    if is_phyphox_header(line):
         return read_phyphox_file(p, p.read_bytes())
     if is_oxford_validation(head):
         return read_oxford_validation(p, p.read_bytes())

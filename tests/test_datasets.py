@@ -263,3 +263,9 @@ def test_local_walk_repeating_a_book_walks_id_is_refused_and_can_be_removed(demo
         datasets.walks()
     remove_local_walk(book_id)  # takes the local copy out, leaves the book's walk
     assert [w.id for w in datasets.walks()].count(book_id) == 1
+
+
+def test_local_manifest_with_a_byte_order_mark_reads(demo):
+    d = Path(os.environ[datasets.MANIFEST_ENV])
+    (d / "local.toml").write_bytes(b"\xef\xbb\xbf" + b'[[walk]]\nid = "mine"\n[[walk.files]]\npath = "/x.csv"\nrole = "log"\n')
+    assert "mine" in [w.id for w in datasets.walks()]

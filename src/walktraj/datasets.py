@@ -97,8 +97,8 @@ def read_toml(path: Path) -> dict:
     it is moved to the front, where the other errors of the command line put it.
     """
     try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
+        # utf-8-sig: an editor's byte-order mark is an encoding marker, not a TOML statement
+        return tomllib.loads(Path(path).read_bytes().decode("utf-8-sig"))
     except tomllib.TOMLDecodeError as e:
         m = _TOML_WHERE.match(str(e))
         where = f"{path}, line {m['line']}, column {m['col']}" if m else str(path)

@@ -719,3 +719,11 @@ def test_process_one_file_of_an_export_names_the_walk_after_the_export(tmp_path,
     assert main(["process", str(log), "--out", str(tmp_path / "o"), "--no-figures"]) == 0
     assert json.loads((tmp_path / "o" / "summary.json").read_text())["walk_id"] == "phyphox-android-loop"
     assert "read as: Gyroscope.csv is one file of the phyphox export" in capsys.readouterr().out
+
+
+def test_find_logs_takes_an_export_without_its_accelerometer_file_as_one_log(tmp_path):
+    export = tmp_path / "in" / "walk1"
+    export.mkdir(parents=True)
+    for name in ("Gyroscope.csv", "Magnetometer.csv", "Location.csv"):
+        (export / name).write_text('"Time (s)","X (rad/s)"\n0.1,0.2\n')
+    assert find_logs(tmp_path / "in") == [export]

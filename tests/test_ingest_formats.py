@@ -398,3 +398,10 @@ def test_phyphox_empty_sensor_file_is_reported_not_skipped_in_silence(tmp_path):
     w = walktraj.load(folder)
     assert w.gps is None
     assert any(r.kind == "empty-file" and "Location.csv is empty" in r.detail for r in w.repairs)
+
+
+def test_phyphox_export_without_its_accelerometer_file_says_which_file_is_missing(tmp_path):
+    folder = phy_export(tmp_path / "p")
+    (folder / "Accelerometer.csv").unlink()
+    with pytest.raises(walktraj.ingest.LogFormatError, match="Accelerometer.csv is missing from this phyphox export"):
+        walktraj.load(folder)

@@ -189,9 +189,14 @@ def trim_track(lat, lon, t, start_m: float = 0.0, end_m: float = 0.0) -> Trimmed
     return TrimmedTrack(lat[keep], lon[keep], t[keep], keep, hs, he, total)
 
 
+#: A folder holding a CSV whose name starts so is one log of per-sensor files (one failure if a
+#: file is missing, not one per file).
+SENSOR_FILE_STEMS = ("accelerometer", "gyroscope", "magnetometer")
+
+
 def _is_sensor_folder(d: Path) -> bool:
     """A folder of per-sensor CSVs (phyphox, Sensor Logger unzipped, Oxford): one log."""
-    return any(p.is_file() and p.suffix.lower() == ".csv" and p.stem.lower().startswith("accelerometer")
+    return any(p.is_file() and p.suffix.lower() == ".csv" and p.stem.lower().startswith(SENSOR_FILE_STEMS)
                for p in d.iterdir())
 
 
@@ -204,7 +209,8 @@ def _maybe_log(p: Path) -> bool:
 def find_logs(root) -> list[Path]:
     """Every log under ``root``, recursively: files, zips, and folders of per-sensor CSVs.
 
-    A folder holding an ``Accelerometer*.csv`` is one log (its files are not listed separately).
+    A folder holding an ``Accelerometer*.csv``, ``Gyroscope*.csv`` or ``Magnetometer*.csv`` is one
+    log (its files are not listed separately).
     Links to folders are not followed (one could point anywhere on the machine, or at a parent);
     a link to a file is a log like any other file.
     """

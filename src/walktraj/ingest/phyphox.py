@@ -213,6 +213,12 @@ def read_phyphox_folder(c: Container, folder: str = "") -> Walk:
         else:
             s.repairs.append(Repair("file", "not-phyphox", 1, f"{c.label(n)} not read: its first line "
                                     f"{head[:40]!r} is not a phyphox header ('Time (s)', ...)"))
+    if c.find("Accelerometer.csv", folder) is None and c.find("Raw Data.csv", folder) is None:
+        have = [n for n in SENSOR_FILES if c.find(n, folder) is not None]
+        where = str(c.path) + (("!" if c._sep == "!" else "/") + folder if folder else "")
+        raise LogFormatError(where, f"Accelerometer.csv is missing from this phyphox export (it holds "
+                                    f"{', '.join(have)}): every method needs the accelerometer; export it again "
+                                    "with the accelerometer recorded")
     sub = f"{folder}/meta" if folder else "meta"
     tm = c.find("time.csv", sub)
     dv = c.find("device.csv", sub)

@@ -284,3 +284,17 @@ def test_stream_select_masks_every_per_sample_array(thesis):
     assert len(sub) == int(keep.sum()) < len(thesis.gps)
     assert np.array_equal(sub.lat, thesis.gps.lat[keep]) and np.array_equal(sub.t, thesis.gps.t[keep])
     assert np.all(sub.h_acc_m <= 5)
+
+
+def test_empty_file_of_a_sensor_logger_export_reads_the_export(tmp_path):
+    import zipfile
+
+    with zipfile.ZipFile(SLOGGER) as z:
+        z.extractall(tmp_path)
+    empty = [p for p in tmp_path.rglob("*.csv") if p.stat().st_size == 0]
+    assert empty, "the export has an empty file (Annotation.csv)"
+    w = walktraj.load(empty[0])
+    assert w.meta.format == "sensorlogger" and "the whole export was read" in w.summary()["read_as"]
+    (tmp_path / "alone.csv").write_text("")
+    with pytest.raises(walktraj.ingest.LogFormatError, match="file is empty"):
+        walktraj.load(tmp_path / "alone.csv")

@@ -157,6 +157,10 @@ def _export_kind(p: Path, line: str) -> str | None:
     per-sensor export that :func:`load` reads whole, else None."""
     if is_sensorlogger_header(line) or is_sensorlogger_metadata(line):
         return "sensorlogger"
+    if not line and p.suffix.lower() == ".csv":  # an empty file: its export, if its folder is one
+        meta = p.parent / "Metadata.csv"
+        if meta.is_file() and meta != p and is_sensorlogger_metadata(_first_line(_head(meta, 4096))):
+            return "sensorlogger"
     if is_phyphox_header(line) and p.name in SENSOR_FILES[:4]:
         acc = p.parent / "Accelerometer.csv"
         if acc.is_file() and is_phyphox_header(_first_line(_head(acc, 4096))):
@@ -184,6 +188,9 @@ def _whole_export(walk: Walk, p: Path) -> Walk:
 
 
 def _load_file(p: Path, head: bytes) -> Walk:
+    if not head.strip() and _export_kind(p, "") == "sensorlogger":
+        # an empty file of a Sensor Logger export (Annotation.csv without annotations): the export
+        return _whole_export(read_sensorlogger(Container.from_dir(p.parent), ""), p)
     line = _check_head(p, head)
     if is_sensorlog_header(line):
         return read_sensorlog(p)

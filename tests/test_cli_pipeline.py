@@ -652,6 +652,7 @@ def test_process_pdr_method_writes_the_dead_reckoned_track(sim, tmp_path, capsys
                  "--method", "pdr", "--step-length", "weinberg"]) == 0
     s = json.loads((tmp_path / "o" / "summary.json").read_text())
     assert s["track"]["method"] == "pdr" and s["steps"]["length_model"] == "Weinberg, default K"
+    assert "(Weinberg, default K)" in capsys.readouterr().out  # the summary printed names the model
     assert (tmp_path / "o" / "map.html").exists()
 
 

@@ -58,7 +58,7 @@ def summary_text(res) -> str:
             lines.append(f"  {role} calibration: {c['path']} ({c['samples']} samples{sd})")
     st = s.get("steps")
     if st:
-        mean = f", mean length {st['mean_length_m']:.2f} m" if st["count"] else ""
+        mean = f", mean length {st['mean_length_m']:.2f} m ({st['length_model']})" if st["count"] else ""
         lines.append(f"  steps: {st['count']} ({st['method']}){mean}")
     tr = s.get("track")
     if tr:

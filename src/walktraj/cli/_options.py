@@ -1,4 +1,5 @@
-"""Options shared by ``process`` and ``batch`` (and the trimming options, for ``track``)."""
+"""Options shared by ``process`` and ``batch``; ``--step-length`` also for ``steps`` and ``track``,
+the trimming options also for ``track``."""
 from __future__ import annotations
 
 import argparse
@@ -68,7 +69,8 @@ def add_processing_options(p) -> None:
     add_step_length_option(p)
     p.add_argument("--method", choices=["pdr", "thesis", "ekf", "default"], default="ekf",
                    help="ekf (default; 'default' is the same): a Kalman filter with the default step detector, for a "
-                        "phone held any way; pdr: gyro heading and steps only, no GPS; thesis: the thesis' fusion "
+                        "phone held any way; pdr: gyro heading and steps only, the GPS used just to place and turn the "
+                        "start; thesis: the thesis' fusion "
                         "(GPS speed, phone heading) and roll-peak steps, as its program did them (meant for a "
                         "level phone, top forward)")
     p.add_argument("--no-figures", action="store_true", help="skip the chapter figures (faster)")

@@ -1,4 +1,4 @@
-"""``walktraj add LOG --id ID [--title T] [--gyro-calibration F] [--compass-calibration F]``."""
+"""``walktraj add LOG --id ID [--title T] [--gyro-calibration F] [--compass-calibration F] [--replace]``."""
 from __future__ import annotations
 
 from pathlib import Path

@@ -1,7 +1,8 @@
 """``walktraj info LOG [--json]``: what a log holds (any format :func:`walktraj.load` reads).
 
 Prints the format, device, clock, each stream's count, rate, start, duration and gaps, the step
-counts a log carries, and every repair the reader made. A log that cannot be read exits with
+counts a log carries, every repair the reader made, and, for one file of a per-sensor export, that
+the whole export was read (``read as:``). A log that cannot be read exits with
 status 2 and one line naming the file, line or column (``walktraj.cli.main`` turns
 :class:`walktraj.ingest.LogFormatError` into that).
 """

@@ -13,7 +13,8 @@ def register(sub) -> None:
     p.add_argument("log", type=Path, help="log file, zip, or folder of per-sensor CSVs")
     p.add_argument("--out", type=Path, metavar="DIR",
                    help="output folder (default out/ID in the current folder)")
-    p.add_argument("--id", dest="walk_id", metavar="ID", help="walk id (default: from the file name)")
+    p.add_argument("--id", dest="walk_id", metavar="ID", help="walk id (default: from the file or folder name; for one file of a per-sensor export, "
+                        "its folder's)")
     p.add_argument("--title", help="title on the map (default: the id)")
     add_processing_options(p)
     p.set_defaults(func=run)

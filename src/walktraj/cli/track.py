@@ -1,8 +1,12 @@
 """``walktraj track LOG [--method pdr|thesis|ekf] ...``: a walk's trajectory, as a map, files or JSON.
 
 ``--gps-outage START_S:END_S`` (repeatable, several per flag) withholds the GPS fixes in those
-spans (seconds from the log's first sample) from the fusion. ``--json`` prints one object with
-``method``, ``distance_m`` and ``track``, a list of ``[t_s, lat, lon]`` (empty when the log has no
+spans (seconds from the log's first sample) from the fusion, and the step length and initial
+heading are fitted on the kept fixes only (``fusion.withhold_fixes``). The local plane's origin is
+still the log's first fix: a track whose first fixes are withheld starts near it. ``--json``
+prints one object with ``method``, ``label``, ``distance_m``, ``points``, ``georeferenced``,
+``details`` (what the method used: steps, fixes, ``step_length`` or ``step_length_note``, notes)
+and ``track``, a list of ``[t_s, lat, lon]`` (empty when the log has no
 GPS fix to put the track on the earth; ``track_enu`` then holds ``[t_s, east_m, north_m]``),
 ``origin`` (the local plane's, the first GPS fix; with ``--trim-start/--trim-end`` the first point
 shown instead, so the hidden start is not given away) and ``repairs`` (what the reader changed).
@@ -96,7 +100,10 @@ def run(args) -> int:
     try:
         src = fusion.prepare(walk, gcal, ccal, thesis=method == "thesis")
         sl = None
-        if method != "thesis" and src.steps is not None and src.steps.count:
+        if method == "thesis":
+            # no step length is fitted for it; its fallback initial heading is, on the kept fixes
+            src = fusion.withhold_fixes(src, args.gps_outage)
+        elif src.steps is not None and src.steps.count:
             # the step lengths (and the initial heading) from the fixes kept only
             kept = walk if not args.gps_outage or walk.gps is None else replace(
                 walk, gps=walk.gps.select(fusion.gps_mask(walk.gps.t, args.gps_outage)))

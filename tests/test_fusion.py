@@ -586,3 +586,29 @@ def test_a_gap_in_the_recording_turns_no_heading_and_the_filter_recovers_after_i
     after = np.flatnonzero(src.gps_t > 710.0)
     e, n = r.track().at(src.gps_t[after])
     assert np.median(np.hypot(e - src.gps_e[after], n - src.gps_n[after])) < 8.0  # at the GPS's own scatter
+
+
+def test_a_withheld_first_fix_does_not_place_the_track(tmp_path):
+    # The plane's origin is the first fix. Withheld, moving it 50 m must not move the track.
+    from dataclasses import replace
+
+    from walktraj import geo
+    from walktraj import simulate as S
+
+    cfg = S.suite(1, duration_s=40)[0].with_(gps_outages=())
+    walk = S.simulate_walk(cfg).walk()
+    g = walk.gps
+    outage = [(float(g.t[0]) - 1.0, float(g.t[0]) + 10.0)]  # (start, end]: the first fix is in it
+    ends = {}
+    for shift in (0.0, 50.0):
+        lat, lon = g.lat.copy(), g.lon.copy()
+        plane = geo.LocalPlane(float(g.lat[0]), float(g.lon[0]))
+        e, n = plane.to_enu(g.lat[:1], g.lon[:1])
+        lat[:1], lon[:1] = plane.to_latlon(e + shift, n)
+        w = replace(walk, gps=replace(g, lat=lat, lon=lon))
+        for method in ("ekf", "pdr"):
+            r = fusion.run_track(w, method, gps_outages=outage)
+            ends[(shift, method)] = np.array([r.lat[-1], r.lon[-1]])
+    for method in ("ekf", "pdr"):
+        d = float(inverse_geodesic(*ends[(0.0, method)], *ends[(50.0, method)])[0])
+        assert d < 2.0, (method, d)  # metres: what the 50 m move of a withheld fix may shift

@@ -547,6 +547,14 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
         x = np.array([inp.e0, inp.n0, inp.h0_rad, 0.0, 1.0, 0.0, 0.0, 0.0])
         gps0 = float(np.nanmax(inp.gps_sd)) if len(sd_ok) else 10.0
         pp = gps0 ** 2 if has_gps else 0.0
+        fixes = np.flatnonzero(np.isfinite(inp.gps_e))
+        kept = fixes[~np.asarray(inp.gps_withheld, dtype=bool)[fixes]]
+        if len(kept) and kept[0] != fixes[0]:
+            # The plane's origin is the log's first fix; withheld, it must say nothing: the start
+            # is then known only to be within walking distance of the first kept fix.
+            k = int(kept[0])
+            x[0], x[1] = inp.gps_e[k], inp.gps_n[k]
+            pp = (gps0 + WALK_SPEED_MAX_MPS * (inp.t[k] - inp.t[0])) ** 2
         P = np.diag([pp, pp, inp.h0_sd_rad ** 2, q.init_bias_rad_s ** 2, q.init_scale ** 2, sig_g ** 2, sig_g ** 2,
                      np.radians(q.compass_offset_deg) ** 2])
     else:
@@ -1454,6 +1462,11 @@ def run_track(walk, method: str = "ekf", gyro_calibration=None, compass_calibrat
                "gps_outages": [list(map(float, o)) for o in gps_outages]}
     if method == "pdr":
         tr = pdr_track(src)
+        if len(keep) and not keep[0] and keep.any():
+            # placed on the first fix it may use, not on the plane's origin (a withheld fix)
+            k = int(np.argmax(keep))
+            e, n = tr.at(src.gps_t[k])
+            tr = replace(tr, east_m=tr.east_m + src.gps_e[k] - e, north_m=tr.north_m + src.gps_n[k] - n)
     elif method == "thesis":
         r = run_thesis(src, THESIS_FINAL, keep)
         # the program's smoothing, without its circular wrap (which drags the start to the end)

@@ -2,8 +2,8 @@
 
 ``--gps-outage START_S:END_S`` (repeatable, several per flag) withholds the GPS fixes in those
 spans (seconds from the log's first sample) from the fusion, and the step length and initial
-heading are fitted on the kept fixes only (``fusion.withhold_fixes``). The local plane's origin is
-still the log's first fix: a track whose first fixes are withheld starts near it. ``--json``
+heading are fitted on the kept fixes only (``fusion.withhold_fixes``), and a withheld first fix
+(the local plane's origin) does not place the track: it starts from the first kept fix. ``--json``
 prints one object with ``method``, ``label``, ``distance_m``, ``points``, ``georeferenced``,
 ``details`` (what the method used: steps, fixes, ``step_length`` or ``step_length_note``, notes)
 and ``track``, a list of ``[t_s, lat, lon]`` (empty when the log has no

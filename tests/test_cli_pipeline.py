@@ -661,7 +661,7 @@ def test_process_pdr_method_writes_the_dead_reckoned_track(sim, tmp_path, capsys
 def test_track_with_every_fix_withheld_fits_nothing_on_them(capsys):
     # "gps" insists on a step length fitted on the fixes: with all of them withheld there are none
     assert main(["track", str(THESIS_LOG), "--gps-outage", "0:1000", "--step-length", "gps"]) == 2
-    assert "no GPS stretch good enough" in capsys.readouterr().err
+    assert "no GPS fix (none in the log, or all withheld)" in capsys.readouterr().err
     assert main(["track", str(THESIS_LOG), "--gps-outage", "0:1000", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)["details"]
     assert d["step_length"] == "Weinberg, default K (no good GPS)"
@@ -728,3 +728,13 @@ def test_find_logs_takes_an_export_without_its_accelerometer_file_as_one_log(tmp
     for name in ("Gyroscope.csv", "Magnetometer.csv", "Location.csv"):
         (export / name).write_text('"Time (s)","X (rad/s)"\n0.1,0.2\n')
     assert find_logs(tmp_path / "in") == [export]
+
+
+def test_an_outage_from_0_s_withholds_every_fix_up_to_its_end(capsys):
+    from walktraj import load
+
+    g = load(THESIS_LOG).gps
+    assert g.t[0] < 0  # the thesis walk logs a fix before its first sample
+    assert main(["track", str(THESIS_LOG), "--gps-outage", "0:100", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)["details"]
+    assert d["gps_withheld"] == int((g.t <= 100).sum())

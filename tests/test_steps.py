@@ -394,7 +394,7 @@ def test_resolve_step_lengths_auto_without_gps_falls_back_to_the_default_constan
 def test_resolve_step_lengths_gps_without_gps_names_the_log():
     walk, _ = synthetic_walk(60, 1.8, seed=23)  # no GPS stream at all
     r = steps.detect_steps(walk)
-    with pytest.raises(ValueError, match=f"{walk.source}: the log has no GPS fix"):
+    with pytest.raises(ValueError, match=f"{walk.source}: no GPS fix \\(none in the log"):
         steps.resolve_step_lengths(walk, r, "gps")
 
 

@@ -957,7 +957,8 @@ def resolve_step_lengths(walk: Walk, result: StepResult, choice="auto") -> StepL
                                "Weinberg, K fitted on this walk's GPS")
         if choice == "gps":
             if walk.gps is None or not len(walk.gps):
-                raise ValueError(f"{walk.source}: the log has no GPS fix to calibrate the step length on")
+                raise ValueError(f"{walk.source}: no GPS fix (none in the log, or all withheld) to calibrate "
+                                 "the step length on")
             raise ValueError(f"{walk.source}: no GPS stretch good enough to calibrate the step length on "
                              f"(horizontal accuracy <= {GOOD_GPS_ACC_M:g} m for {MIN_GPS_STRETCH_S:g} s)")
         return StepLengths(step_lengths(walk, result, "weinberg"), "weinberg", WEINBERG_K_DEFAULT,

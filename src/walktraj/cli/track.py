@@ -95,6 +95,9 @@ def run(args) -> int:
     if walk.gyro is None or len(walk.gyro) < 2:
         raise UserError(f"{args.log}: the log has no gyroscope stream, so no track can be dead-reckoned")
     _check_outages(args.gps_outage, walk, args.log)
+    # an outage from 0 s runs from the log's start: it also takes a fix at 0 s or before the first
+    # sample (SensorLog may log one a second early), which the (start, end] spans would keep
+    outs = [(-math.inf if a == 0 else a, b) for a, b in args.gps_outage]
     gcal = _load_cal(args.gyro_calibration, "gyro_calibration")
     ccal = _load_cal(args.compass_calibration, "compass_calibration")
     try:
@@ -102,15 +105,15 @@ def run(args) -> int:
         sl = None
         if method == "thesis":
             # no step length is fitted for it; its fallback initial heading is, on the kept fixes
-            src = fusion.withhold_fixes(src, args.gps_outage)
+            src = fusion.withhold_fixes(src, outs)
         elif src.steps is not None and src.steps.count:
             # the step lengths (and the initial heading) from the fixes kept only
-            kept = walk if not args.gps_outage or walk.gps is None else replace(
-                walk, gps=walk.gps.select(fusion.gps_mask(walk.gps.t, args.gps_outage)))
+            kept = walk if not outs or walk.gps is None else replace(
+                walk, gps=walk.gps.select(fusion.gps_mask(walk.gps.t, outs)))
             sl = steps.resolve_step_lengths(kept, src.steps, args.step_length)
-            src = fusion.withhold_fixes(src, args.gps_outage, args.step_length)
+            src = fusion.withhold_fixes(src, outs, args.step_length)
             src = replace(src, step_lengths_m=sl.lengths_m)
-        res = fusion.run_track(walk, method, gcal, ccal, gps_outages=args.gps_outage, sources=src)
+        res = fusion.run_track(walk, method, gcal, ccal, gps_outages=outs, sources=src)
         if sl is not None:
             res.details["step_length"] = sl.label
         elif method == "thesis" and args.step_length != "auto":

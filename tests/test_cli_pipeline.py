@@ -738,3 +738,22 @@ def test_an_outage_from_0_s_withholds_every_fix_up_to_its_end(capsys):
     assert main(["track", str(THESIS_LOG), "--gps-outage", "0:100", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)["details"]
     assert d["gps_withheld"] == int((g.t <= 100).sum())
+
+
+def test_batch_report_says_the_thesis_track_takes_no_step_length(sim, tmp_path):
+    import csv
+
+    folder = tmp_path / "in"
+    folder.mkdir()
+    shutil.copy(sim["log"], folder / "walk.csv")
+    assert main(["batch", str(folder), "--out", str(tmp_path / "out"), "--no-figures", "--no-progress",
+                 "--method", "thesis", "--step-length", "0.7", "--jobs", "1"]) == 0
+    with open(tmp_path / "out" / "batch.csv", newline="") as f:
+        row = next(csv.DictReader(f))
+    assert "--step-length changes steps.csv only" in row["notes"]
+
+
+def test_heading_without_calibration_says_none_once(sim, capsys):
+    assert main(["heading", str(sim["log"])]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.strip().startswith("calibration:"))
+    assert "none: no calibration" not in line

@@ -51,10 +51,14 @@ def run(args) -> int:
         w = csv.writer(f)
         w.writerow(["walk_id", "ok", "source", "steps", "track_m", "elapsed_s", "error", "notes"])
         for r in results:
-            dist = r.summary.get("track", {}).get("distance_m", "")
+            tr = r.summary.get("track", {})
+            dist = tr.get("distance_m", "")
+            # the thesis method's track takes no step length: said where a --step-length was given
+            asked = r.summary.get("step_length", "auto") != "auto"
+            said = [tr["step_length_note"]] if tr.get("step_length_note") and asked else []
             w.writerow([r.walk_id, r.ok, r.source, r.summary.get("steps", {}).get("count", ""),
                         round(dist, 2) if isinstance(dist, float) else dist, round(r.elapsed_s, 2), r.error,
-                        "; ".join(r.notes)])
+                        "; ".join([*r.notes, *said])])
     (args.out / "batch.json").write_text(json.dumps([result_dict(r) for r in results], indent=1))
     ok = len(results) - len(failed) - len(skipped)
     print(f"{ok} of {len(results) - len(skipped)} logs processed, {len(failed)} failed"

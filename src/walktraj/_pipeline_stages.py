@@ -77,7 +77,7 @@ def stage_track(*, walk, options, out: Path, files: dict, layers: dict, gyro_cal
     info = {"method": options.method, "label": label, "distance_m": round(float(res.distance_m), 3),
             "points": len(track), "trim_start_m": options.trim_start_m, "trim_end_m": options.trim_end_m,
             "details": res.details}
-    if options.method == "thesis":
+    if options.method == "thesis" and options.step_length != "auto":
         # The thesis' final run (fusion.THESIS_FINAL) takes its speed from GPS, or else from its
         # own steps at the program's fixed length: not from the lengths of steps.csv.
         info["step_length_note"] = (f"the thesis fusion runs on {res.details.get('speed')}: "

@@ -1529,7 +1529,14 @@ def outage_windows(gps_t, duration_s: float, spacing_s: float = OUTAGE_SPACING_S
     return [(float(a), float(a + duration_s)) for a in starts]
 
 
-def withhold_fixes(src: WalkSources, outages, step_length="auto") -> WalkSources:
+def kept_walk(walk, outages):
+    """``walk`` without the GPS fixes inside ``outages`` (``(start_s, end_s]`` spans, s)."""
+    if not len(outages) or walk.gps is None:
+        return walk
+    return replace(walk, gps=walk.gps.select(gps_mask(walk.gps.t, outages)))
+
+
+def withhold_fixes(src: WalkSources, outages, step_length="auto", lengths_m=None) -> WalkSources:
     """The sources as a walk without the GPS fixes in ``outages`` would have given them.
 
     Of everything :func:`prepare` computes, two things are fitted on GPS: the step lengths
@@ -1547,6 +1554,8 @@ def withhold_fixes(src: WalkSources, outages, step_length="auto") -> WalkSources
     step_length : str or float
         The step-length choice (:func:`walktraj.steps.resolve_step_lengths`), resolved on the kept
         fixes.
+    lengths_m : ndarray, optional
+        Step lengths (m) already resolved on the kept fixes, used instead of ``step_length``.
 
     Raises
     ------
@@ -1557,9 +1566,9 @@ def withhold_fixes(src: WalkSources, outages, step_length="auto") -> WalkSources
 
     walk = src.walk
     if not len(outages) or walk.gps is None or src.steps is None or not src.steps.count:
-        return src
-    kept = replace(walk, gps=walk.gps.select(gps_mask(walk.gps.t, outages)))
-    lengths = st.resolve_step_lengths(kept, src.steps, step_length).lengths_m
+        return src if lengths_m is None else replace(src, step_lengths_m=lengths_m)
+    kept = kept_walk(walk, outages)
+    lengths = st.resolve_step_lengths(kept, src.steps, step_length).lengths_m if lengths_m is None else lengths_m
     keep = gps_mask(src.gps_t, outages)
     hg = initial_heading_from_gps(src.t_gyro, src.cum_h, src.steps.times_s, lengths, src.gps_t[keep],
                                   src.gps_e[keep], src.gps_n[keep], src.gps_acc[keep])

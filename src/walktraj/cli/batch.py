@@ -54,8 +54,7 @@ def run(args) -> int:
             tr = r.summary.get("track", {})
             dist = tr.get("distance_m", "")
             # the thesis method's track takes no step length: said where a --step-length was given
-            asked = r.summary.get("step_length", "auto") != "auto"
-            said = [tr["step_length_note"]] if tr.get("step_length_note") and asked else []
+            said = [tr["step_length_note"]] if tr.get("step_length_note") else []
             w.writerow([r.walk_id, r.ok, r.source, r.summary.get("steps", {}).get("count", ""),
                         round(dist, 2) if isinstance(dist, float) else dist, round(r.elapsed_s, 2), r.error,
                         "; ".join([*r.notes, *said])])

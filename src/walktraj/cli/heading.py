@@ -57,7 +57,8 @@ def run(args) -> int:
     print(f"{walk.source}  (method {s['method']})")
     print(f"  {repairs_line(walk.repairs)}")
     # "none" is said by the reason itself ("no calibration: ...")
-    print(f"  calibration: {s['reason']}" if s["calibration"] == "none" else f"  calibration: {s['calibration']}: {s['reason']}")
+    cal = "" if s["calibration"] == "none" else f"{s['calibration']}: "
+    print(f"  calibration: {cal}{s['reason']}")
     print(f"  declination: {s['declination_deg']:+.2f} deg ({s['declination_source']})")
     if s["model_total_uT"] is not None:
         print(f"  field: median {s['field_median_uT']:.1f} µT, inclination {s['dip_median_deg']:.1f} deg "

@@ -13,7 +13,8 @@ def register(sub) -> None:
     p.add_argument("log", type=Path, help="log file, zip, or folder of per-sensor CSVs")
     p.add_argument("--out", type=Path, metavar="DIR",
                    help="output folder (default out/ID in the current folder)")
-    p.add_argument("--id", dest="walk_id", metavar="ID", help="walk id (default: from the file or folder name; for one file of a per-sensor export, "
+    p.add_argument("--id", dest="walk_id", metavar="ID",
+                   help="walk id (default: from the file or folder name; for one file of a per-sensor export, "
                         "its folder's)")
     p.add_argument("--title", help="title on the map (default: the id)")
     add_processing_options(p)
@@ -72,7 +73,7 @@ def summary_text(res) -> str:
         else:
             lines.append(f"{head}; shown {tr['shown_points']} (trimmed {tr['trim_start_m']:.0f} m / "
                          f"{tr['trim_end_m']:.0f} m)")
-        if tr.get("step_length_note") and s.get("step_length", "auto") != "auto":
+        if tr.get("step_length_note"):
             lines.append(f"  note: {tr['step_length_note']}")
         if tr.get("trim_note"):
             lines.append(f"  note: {tr['trim_note']}")

@@ -80,8 +80,6 @@ def _check_outages(outages, walk, log) -> None:
 
 
 def run(args) -> int:
-    from dataclasses import replace
-
     import numpy as np
 
     from .. import export, fusion, maps, steps
@@ -108,11 +106,8 @@ def run(args) -> int:
             src = fusion.withhold_fixes(src, outs)
         elif src.steps is not None and src.steps.count:
             # the step lengths (and the initial heading) from the fixes kept only
-            kept = walk if not outs or walk.gps is None else replace(
-                walk, gps=walk.gps.select(fusion.gps_mask(walk.gps.t, outs)))
-            sl = steps.resolve_step_lengths(kept, src.steps, args.step_length)
-            src = fusion.withhold_fixes(src, outs, args.step_length)
-            src = replace(src, step_lengths_m=sl.lengths_m)
+            sl = steps.resolve_step_lengths(fusion.kept_walk(walk, outs), src.steps, args.step_length)
+            src = fusion.withhold_fixes(src, outs, lengths_m=sl.lengths_m)
         res = fusion.run_track(walk, method, gcal, ccal, gps_outages=outs, sources=src)
         if sl is not None:
             res.details["step_length"] = sl.label

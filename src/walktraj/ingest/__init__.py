@@ -188,10 +188,9 @@ def _whole_export(walk: Walk, p: Path) -> Walk:
 
 
 def _load_file(p: Path, head: bytes) -> Walk:
-    if not head.strip() and _export_kind(p, "") == "sensorlogger":
-        # an empty file of a Sensor Logger export (Annotation.csv without annotations): the export
-        return _whole_export(read_sensorlogger(Container.from_dir(p.parent), ""), p)
-    line = _check_head(p, head)
+    # an empty file of a Sensor Logger export (Annotation.csv without annotations) is read as the
+    # export below, like its siblings; any other empty file is refused by _check_head
+    line = "" if not head.strip() and _export_kind(p, "") else _check_head(p, head)
     if is_sensorlog_header(line):
         return read_sensorlog(p)
     if is_qt_header(line):

@@ -213,10 +213,10 @@ def read_phyphox_folder(c: Container, folder: str = "") -> Walk:
         else:
             s.repairs.append(Repair("file", "not-phyphox", 1, f"{c.label(n)} not read: its first line "
                                     f"{head[:40]!r} is not a phyphox header ('Time (s)', ...)"))
+    src = str(c.path) + (("!" if c._sep == "!" else "/") + folder if folder else "")
     if c.find("Accelerometer.csv", folder) is None and c.find("Raw Data.csv", folder) is None:
         have = [n for n in SENSOR_FILES if c.find(n, folder) is not None]
-        where = str(c.path) + (("!" if c._sep == "!" else "/") + folder if folder else "")
-        raise LogFormatError(where, f"Accelerometer.csv is missing from this phyphox export (it holds "
+        raise LogFormatError(src, f"Accelerometer.csv is missing from this phyphox export (it holds "
                                     f"{', '.join(have)}): every method needs the accelerometer; export it again "
                                     "with the accelerometer recorded")
     sub = f"{folder}/meta" if folder else "meta"
@@ -224,7 +224,6 @@ def read_phyphox_folder(c: Container, folder: str = "") -> Walk:
     dv = c.find("device.csv", sub)
     time_meta = _time_csv(c.label(tm), c.read(tm), s.repairs) if tm else None
     device = _device_csv(c.label(dv), c.read(dv), s.repairs) if dv else {}
-    src = str(c.path) + (("!" if c._sep == "!" else "/") + folder if folder else "")
     return s.walk(c.path, src, time_meta, device)
 
 

@@ -220,3 +220,23 @@ def test_track_ratio_rms_over_walks_is_a_ratio_of_rms_errors():
     t = accuracy.targets_table(pd.DataFrame(rows))
     row = t[t.unit == "x raw GPS"].iloc[0]
     assert np.isclose(row["RMS over walks"], np.sqrt(5.0 / 101.0)) and np.isclose(row["median"], 0.6)
+
+
+def test_suite_figures_of_a_noise_free_gps_suite_have_zero_raw_gps_error(tmp_path):
+    cfgs = [c.with_(gps_sigma_m=0.0) for c in S.suite(2, duration_s=60.0, outage_s=20.0)]
+    suite = S.write_suite(tmp_path, cfgs)
+    fig = accuracy.suite_figures(accuracy.evaluate_suite(suite), suite)
+    assert list(fig) == list(accuracy.SUITE_FIGURES) and fig["walks"] == 2
+    assert fig["raw GPS RMSE (median m)"] < 0.02  # metres: clock offsets between streams only
+    assert np.isclose(fig["median outage start (s)"], np.median([it["truth"].gps_outages[0][0] for it in suite]))
+
+
+def test_tau_sensitivity_has_one_row_per_walk_and_tau_and_depends_on_tau(tmp_path):
+    suite = S.write_suite(tmp_path, S.suite(1, duration_s=60.0, outage_s=20.0))
+    sens = accuracy.tau_sensitivity(suite, (5.0, 200.0))
+    assert len(sens) == 2 and set(sens["tau (s)"]) == {5.0, 200.0}
+    assert not np.isclose(*sens["track RMSE ratio"])
+
+
+def test_gps_floor_of_exact_fixes_is_zero():
+    assert accuracy.gps_offset_floor(np.arange(10.0), 0.0, 30.0) == 0.0

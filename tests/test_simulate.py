@@ -302,3 +302,17 @@ def test_gps_accuracy_degrades_after_an_outage_and_says_so():
     just_after = (t >= 90.0) & (t < 93.0)
     settled = t > 150.0
     assert h[just_after].min() > 1.8 * np.median(h[settled])
+
+
+def test_gps_reacquire_factor_one_leaves_the_accuracy_as_before_the_outage():
+    sim = S.simulate_walk(S.SimConfig(gps_outages=((60.0, 30.0),), gps_drop_prob=0.0, gps_reacquire_factor=1.0))
+    t, h = sim.gps["t"], sim.gps["h_acc_m"]
+    just_after = (t >= 90.0) & (t < 93.0)
+    # the reported accuracy's own jitter is under 30 % (1 + 0.1 |N(0, 1)|, three fixes)
+    assert h[just_after].max() < 1.3 * np.median(h[t > 150.0])
+
+
+def test_gps_error_scale_starts_at_the_factor_and_settles():
+    t = np.array([50.0, 90.0, 90.0 + S.REACQUIRE_TAU_S, 400.0])
+    scale = S.gps_error_scale(t, [(60.0, 90.0)], factor=3.0)
+    assert np.allclose(scale, [1.0, 3.0, 1.0 + 2.0 / np.e, 1.0], atol=1e-6)

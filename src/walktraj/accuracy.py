@@ -73,6 +73,8 @@ def gps_offset_floor(t_s, sigma_m, tau_s: float) -> float:
     sig = np.broadcast_to(np.asarray(sigma_m, dtype=float), t.shape)
     if len(t) == 0:
         return float("nan")
+    if not np.any(sig > 0):  # exact fixes: the offset is known exactly
+        return 0.0
     S = np.outer(sig, sig) * np.exp(-np.abs(t[:, None] - t[None, :]) / float(tau_s))
     # a tiny white part keeps S invertible for fixes a few ms apart; it adds 1e-6 of the variance
     S[np.diag_indices_from(S)] *= 1.0 + 1e-6
@@ -85,12 +87,12 @@ def _floor_rows(config, truth, gps_t, walked_m: dict) -> list[tuple[str, float, 
     from .simulate import gps_error_scale
 
     t = np.asarray(gps_t, dtype=float)
-    sig = config.gps_sigma_m * gps_error_scale(t, truth.gps_outages)
+    sig = config.gps_sigma_m * gps_error_scale(t, truth.gps_outages, config.gps_reacquire_factor)
     out = []
     raw_rms = float(np.sqrt(np.mean(2.0 * sig ** 2)))  # the raw fixes' expected RMS error
     floor_m = gps_offset_floor(t, sig, config.gps_tau_s)
     out.append(("track RMSE", floor_m, "m"))
-    out.append(("track RMSE ratio", floor_m / raw_rms, "x raw GPS"))
+    out.append(("track RMSE ratio", floor_m / raw_rms if raw_rms > 0 else float("nan"), "x raw GPS"))
     for (a, _), walked in walked_m.items():
         before = t < a
         out.append(("outage end error", 100.0 * gps_offset_floor(t[before], sig[before], config.gps_tau_s) / walked,
@@ -350,7 +352,7 @@ def oracle_runs(log, truth, gyro_calibration=None, compass_calibration=None, nam
 
             fix = np.isfinite(inp.gps_sd)
             sd = inp.gps_sd.copy()
-            sd[fix] = config.gps_sigma_m * gps_error_scale(inp.t[fix], truth.gps_outages)
+            sd[fix] = config.gps_sigma_m * gps_error_scale(inp.t[fix], truth.gps_outages, config.gps_reacquire_factor)
             inp = replace(inp, gps_sd=sd, gps_white_sd=1e-3)  # (a white part of zero: 1 mm)
             noise = replace(trusted, gps_tau_s=config.gps_tau_s, gps_floor_m=1e-3)
         tr = fusion.ekf(inp, noise, smooth=True).track()
@@ -643,6 +645,101 @@ def targets_table(df: pd.DataFrame) -> pd.DataFrame:
                      "RMS over walks": rms, "GPS floor (RMS over walks)": floor,
                      "median meets it": bool(v.median() <= limit), "every walk meets it": bool(v.max() <= limit)})
     return pd.DataFrame(rows).set_index("target")
+
+
+def evaluate_suite(suite) -> pd.DataFrame:
+    """:func:`evaluate_synthetic` on every walk of a suite, its rows as one table.
+
+    Parameters
+    ----------
+    suite : list of dict
+        What :func:`walktraj.simulate.write_suite` returns (log, truth, calibration logs, config).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Rows (walk, rate_hz, method, metric, value, unit).
+    """
+    return pd.DataFrame([r for it in suite for r in evaluate_synthetic(
+        it["log"], it["truth"], it["gyro_calibration"], it["compass_calibration"], it["config"].name,
+        config=it["config"]).rows])
+
+
+#: The columns of :func:`suite_figures`, in order.
+SUITE_FIGURES = ("walks", "median walk (s)", "median outage start (s)", "raw GPS RMSE (median m)",
+                 "track ratio, ours (median)",
+                 "track ratio, thesis (median)", "track ratio, ours (pooled)", "track ratio, GPS floor (pooled)",
+                 "outage end, ours (median %)", "outage end, GPS floor (RMS %)", "outage drift, ours (median %)",
+                 "outage drift, thesis (median %)")
+
+
+def suite_figures(df: pd.DataFrame, suite) -> dict:
+    """One suite's headline figures (the track and outage targets), to set suites side by side.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        :func:`evaluate_suite`'s rows for ``suite``.
+    suite : list of dict
+        The suite (for its walks' lengths and outage starts).
+
+    Returns
+    -------
+    dict
+        Keyed by :data:`SUITE_FIGURES`: medians over the walks, pooled track ratios
+        (:func:`pooled_ratio`) and the outage's GPS floor (RMS over the walks, see
+        :func:`targets_table`).
+    """
+    tt = targets_table(df)
+    by_unit = tt.reset_index().set_index("unit")
+    ratio = rmse_ratio(df)
+    med = lambda frame, metric, method: float(frame[(frame.metric == metric) & (frame.method == method)]  # noqa: E731
+                                             .value.median())
+    walk_s = [it["truth"].t[-1] - it["truth"].t[0] for it in suite]
+    starts = [o[0] for it in suite for o in it["truth"].gps_outages]
+    return dict(zip(SUITE_FIGURES, (
+        len(suite), float(np.median(walk_s)), float(np.median(starts)) if starts else float("nan"),
+        med(df, "track RMSE", "raw GPS"),
+        med(ratio, "track RMSE ratio", "ours"), med(ratio, "track RMSE ratio", "thesis"),
+        float(by_unit.loc["x raw GPS", "RMS over walks"]), float(by_unit.loc["x raw GPS", "GPS floor (RMS over walks)"]),
+        med(df, "outage end error", "ours"), float(by_unit.loc["% of distance in outage", "GPS floor (RMS over walks)"]),
+        med(df, "outage drift", "ours"), med(df, "outage drift", "thesis"))))
+
+
+def tau_sensitivity(suite, taus_s) -> pd.DataFrame:
+    """Our smoothed track's RMSE over raw GPS's, per walk, with the EKF told other GPS error
+    correlation times (:attr:`walktraj.fusion.EKFNoise.gps_tau_s`), everything else unchanged.
+
+    Parameters
+    ----------
+    suite : list of dict
+        What :func:`walktraj.simulate.write_suite` returns.
+    taus_s : sequence of float
+        Correlation times (s) to try.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns walk, true tau (s) (the simulator's), tau (s), track RMSE ratio (x raw GPS).
+    """
+    from dataclasses import replace
+
+    from . import fusion, load
+
+    rows = []
+    for it in suite:
+        w, truth = load(it["log"]), it["truth"]
+        src = fusion.prepare(w, load(it["gyro_calibration"]), load(it["compass_calibration"]))
+        te, tn = src.plane.to_enu(truth.lat, truth.lon)
+        ge, gn = src.plane.to_enu(w.gps.lat, w.gps.lon)
+        raw = np.sqrt(np.mean((ge - np.interp(w.gps.t, truth.t, te)) ** 2 + (gn - np.interp(w.gps.t, truth.t, tn)) ** 2))
+        inp = fusion.ekf_inputs(src)
+        for tau in taus_s:
+            tr = fusion.ekf(inp, replace(fusion.EKFNoise(), gps_tau_s=float(tau)), smooth=True).track()
+            err2 = (tr.east_m - np.interp(tr.t, truth.t, te)) ** 2 + (tr.north_m - np.interp(tr.t, truth.t, tn)) ** 2
+            rows.append({"walk": it["config"].name, "true tau (s)": it["config"].gps_tau_s, "tau (s)": float(tau),
+                         "track RMSE ratio": float(np.sqrt(np.mean(err2)) / raw)})
+    return pd.DataFrame(rows)
 
 
 def heading_vs_pitch(config, pitches_deg, folder) -> pd.DataFrame:

@@ -52,6 +52,13 @@ DEFAULT_ROUTE = (
 )
 
 
+#: After an outage the receiver re-acquires: its error (and the accuracy it reports) starts this
+#: many times larger than usual ...
+REACQUIRE_FACTOR = 2.5
+#: ... and settles back with this time constant (s).
+REACQUIRE_TAU_S = 10.0
+
+
 @dataclass(frozen=True)
 class SimConfig:
     """Everything that defines a synthetic walk. All angles in degrees, lengths in metres.
@@ -122,7 +129,10 @@ class SimConfig:
         Probability that a 1 Hz fix is missing.
     gps_outages : tuple of (start_s, duration_s)
         Intervals with no fixes at all. After each, the error and the reported accuracy start
-        2.5 times larger and settle with a 10 s time constant (re-acquisition).
+        ``gps_reacquire_factor`` times larger and settle with a 10 s time constant
+        (re-acquisition, :data:`REACQUIRE_TAU_S`).
+    gps_reacquire_factor : float
+        See ``gps_outages``; 1: no re-acquisition transient.
     noise_free : bool
         Switch every sensor error off (truth-consistency checks).
     """
@@ -168,6 +178,7 @@ class SimConfig:
     gps_tau_s: float = 30.0
     gps_drop_prob: float = 0.03
     gps_outages: tuple = ((100.0, 30.0),)
+    gps_reacquire_factor: float = REACQUIRE_FACTOR
     noise_free: bool = False
 
     @property
@@ -769,7 +780,7 @@ def _sample(cfg: SimConfig, motion, duration: float, kind: str, t0_utc: datetime
     a = np.exp(-1.0 / cfg.gps_tau_s)
     wgn = rng.standard_normal((3, len(t_gps)))
     wgn[:, 0] /= np.sqrt(1 - a**2)  # first state drawn from the stationary distribution
-    scale = gps_error_scale(t_gps, outages)
+    scale = gps_error_scale(t_gps, outages, cfg.gps_reacquire_factor)
     gm = lfilter([np.sqrt(1 - a**2)], [1.0, -a], wgn, axis=1) * cfg.gps_sigma_m * scale
     if nf:
         gm[:] = 0.0
@@ -827,14 +838,7 @@ def _sample(cfg: SimConfig, motion, duration: float, kind: str, t0_utc: datetime
         gps=gps, pedometer=pedometer, boot_unix=t0_unix - phone.boot_age_s, t0_unix=t0_unix, truth=truth)
 
 
-#: After an outage the receiver re-acquires: its error (and the accuracy it reports) starts this
-#: many times larger than usual ...
-REACQUIRE_FACTOR = 2.5
-#: ... and settles back with this time constant (s).
-REACQUIRE_TAU_S = 10.0
-
-
-def gps_error_scale(t_s, outages) -> np.ndarray:
+def gps_error_scale(t_s, outages, factor: float = REACQUIRE_FACTOR) -> np.ndarray:
     """Factor on the GPS error's sigma at fix times ``t_s`` (s): 1, more just after each outage.
 
     The simulated error is ``sigma * scale * z`` with ``z`` a unit first-order Gauss-Markov process
@@ -845,12 +849,14 @@ def gps_error_scale(t_s, outages) -> np.ndarray:
     t_s : ndarray
         Fix times (s).
     outages : sequence of (start_s, end_s)
+    factor : float
+        The factor just after an outage (:attr:`SimConfig.gps_reacquire_factor`).
     """
     t = np.asarray(t_s, dtype=float)
     scale = np.ones(len(t))
     for _, b in outages:
         after = t >= b
-        scale[after] += (REACQUIRE_FACTOR - 1.0) * np.exp(-(t[after] - b) / REACQUIRE_TAU_S)
+        scale[after] += (factor - 1.0) * np.exp(-(t[after] - b) / REACQUIRE_TAU_S)
     return scale
 
 

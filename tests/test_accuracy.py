@@ -194,7 +194,8 @@ def test_oracle_runs_first_run_is_ours_as_evaluated(tmp_path):
 
 
 def test_oracle_trusting_the_true_inputs_drifts_less_than_ours(tmp_path):
-    cfg = S.suite(2, duration_s=60.0, outage_s=20.0)[1]
+    # a 60 s outage, where the dead reckoning's drift dominates (over 20 s one walk's need not show it)
+    cfg = S.suite(2, duration_s=120.0, outage_s=60.0)[1]
     it = S.write_suite(tmp_path, [cfg])[0]
     o = pd.DataFrame(accuracy.oracle_runs(it["log"], it["truth"], it["gyro_calibration"], it["compass_calibration"]))
     drift = o[o.metric == "outage drift"].set_index("variant").value
@@ -203,7 +204,8 @@ def test_oracle_trusting_the_true_inputs_drifts_less_than_ours(tmp_path):
 
 
 def test_oracle_ideal_run_needs_the_config_and_drifts_less_than_ours(tmp_path):
-    cfg = S.suite(2, duration_s=60.0, outage_s=20.0)[1]
+    # a 60 s outage, where the dead reckoning's drift dominates (over 20 s one walk's need not show it)
+    cfg = S.suite(2, duration_s=120.0, outage_s=60.0)[1]
     it = S.write_suite(tmp_path, [cfg])[0]
     o = pd.DataFrame(accuracy.oracle_runs(it["log"], it["truth"], it["gyro_calibration"], it["compass_calibration"],
                                           config=cfg))

@@ -121,7 +121,8 @@ def test_ekf_outage_error_is_far_below_gyro_only_dead_reckoning(ekf_run, walk):
     wh = is_fix & (inp.t > a) & (inp.t <= b)
     ia = int(np.searchsorted(inp.t, a, side="right") - 1)
     ie = int(np.flatnonzero(is_fix & (inp.t <= b))[-1])
-    r = fusion.ekf(replace(inp, gps_withheld=wh), i_start=ia + 1, i_stop=ie + 1, x0=full.x[ia], P0=full.P_all[ia])
+    r = fusion.ekf(replace(inp, gps_withheld=wh), i_start=ia + 1, i_stop=ie + 1, x0=full.x[ia], P0=full.P_all[ia],
+                   gps_var0=full.gps_var_m2[ia])
     te, tn = _truth_at(walk, inp.t[ie])
     ekf_err = np.hypot(r.x[-1, 0] - te, r.x[-1, 1] - tn)
     # gyro-only DR with the uncorrected bias, anchored at the truth at the outage start
@@ -250,7 +251,7 @@ def test_ekf_learns_a_constant_compass_offset(walk):
 def test_resumed_ekf_equals_the_full_run(ekf_run):
     _, inp, full = ekf_run
     k = len(inp.t) // 2
-    r = fusion.ekf(inp, i_start=k + 1, x0=full.x[k], P0=full.P_all[k])
+    r = fusion.ekf(inp, i_start=k + 1, x0=full.x[k], P0=full.P_all[k], gps_var0=full.gps_var_m2[k])
     assert np.allclose(r.x, full.x[k + 1:], atol=1e-9)
 
 
@@ -612,3 +613,36 @@ def test_a_withheld_first_fix_does_not_place_the_track(tmp_path):
     for method in ("ekf", "pdr"):
         d = float(inverse_geodesic(*ends[(0.0, method)], *ends[(50.0, method)])[0])
         assert d < 2.0, (method, d)  # metres: what the 50 m move of a withheld fix may shift
+
+
+def _fixes_only_inputs(sd_m, seed=3):
+    """A walker going straight north at 1.4 m/s, one fix per second with per-axis sigma sd_m."""
+    n = len(sd_m)
+    rng = np.random.default_rng(seed)
+    t = np.arange(n, dtype=float)
+    return fusion.EKFInputs(t=t, d_m=np.r_[0.0, np.full(n - 1, 1.4)], dh_rad=np.zeros(n),
+                            gps_e=rng.normal(0, 1.0, n), gps_n=1.4 * t + rng.normal(0, 1.0, n),
+                            gps_sd=np.asarray(sd_m, float), gps_withheld=np.zeros(n, bool),
+                            compass_rad=np.full(n, np.nan), h0_rad=0.0, h0_sd_rad=0.1, gps_white_sd=0.5)
+
+
+def test_ekf_accuracy_jitter_does_not_ratchet_the_gps_error_variance():
+    # A reported accuracy alternating between 3.0 and 3.6 m must leave the filter no less sure of
+    # the GPS error than a steady 3.6 m: raising the variance at every rise (and never lowering
+    # it at a fall) would make it ever less sure.
+    jitter = fusion.ekf(_fixes_only_inputs(np.tile([3.0, 3.6], 60)))
+    steady = fusion.ekf(_fixes_only_inputs(np.full(120, 3.6)))
+    assert np.all(jitter.P_diag[:, 5] <= steady.P_diag[:, 5] * (1 + 1e-9))
+    assert np.all(jitter.gps_var_m2 <= 3.6 ** 2 - 0.5 ** 2 + 1e-9)
+
+
+def test_ekf_gps_error_model_variance_jumps_with_the_accuracy_and_decays_back():
+    # one fix at 2.5 x the accuracy (a re-acquisition), then the usual accuracy again
+    sd = np.r_[np.full(60, 3.0), [7.5], np.full(60, 3.0)]
+    r = fusion.ekf(_fixes_only_inputs(sd))
+    lo, hi = 3.0 ** 2 - 0.5 ** 2, 7.5 ** 2 - 0.5 ** 2  # the correlated parts' variances (white 0.5 m)
+    assert np.isclose(r.gps_var_m2[60], hi)
+    # the next prediction still uses the worse fix's sigma; from then on the variance decays
+    # towards the usual one like the square of a Gauss-Markov error, exp(-2 dt / tau)
+    tau = fusion.EKFNoise().gps_tau_s
+    assert np.isclose(r.gps_var_m2[120], lo + (hi - lo) * np.exp(-2.0 * 59 / tau), rtol=1e-9)

@@ -473,6 +473,9 @@ class EKFResult:
     gps_used, gps_rejected, compass_used, compass_rejected : int
     x_filtered : ndarray, shape (k, 8), or None
         The forward (causal) states of a smoothed run.
+    gps_var_m2 : ndarray, shape (k,), or None
+        After each event, the variance (m^2, per axis) the Gauss-Markov model allows the GPS error
+        (its unconditional variance; see :func:`ekf`), to resume a run from any event.
     """
 
     t: np.ndarray
@@ -485,6 +488,7 @@ class EKFResult:
     P_last: np.ndarray | None = None
     P_all: np.ndarray | None = None
     x_filtered: np.ndarray | None = None
+    gps_var_m2: np.ndarray | None = None
 
     @property
     def heading_deg(self) -> np.ndarray:
@@ -506,7 +510,8 @@ NX = 8
 
 
 def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_stop: int | None = None,
-        x0=None, P0=None, keep_cov: bool = False, smooth: bool = False) -> EKFResult:
+        x0=None, P0=None, gps_var0: float | None = None, keep_cov: bool = False,
+        smooth: bool = False) -> EKFResult:
     """Run the EKF over events ``i_start..i_stop-1`` (a Python loop at event rate, small matrices).
 
     Parameters
@@ -520,6 +525,9 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
         State just before event ``i_start``; default from ``inp`` (h0, e0, n0, bias 0, scale 1,
         GPS error 0, compass offset 0).
     P0 : ndarray, shape (8, 8), optional
+    gps_var0 : float, optional
+        With ``x0``: the GPS error's model variance there (``EKFResult.gps_var_m2``); default the
+        median fix's.
     keep_cov : bool
         Keep the full covariance after every event (``P_all``), to resume from any event.
     smooth : bool
@@ -568,6 +576,13 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
     PP = np.empty((n_out, NX, NX)) if smooth else None
     FF = np.empty((n_out, NX, NX)) if smooth else None
     used = rej = cused = crej = 0
+    # The variance the model allows the GPS error (its unconditional variance): it decays towards
+    # the current fix's stationary sigma^2 like the error itself. A fix reporting a worse accuracy
+    # raises the filter's uncertainty only by what exceeds it, so an accuracy that jitters from fix
+    # to fix does not ratchet that uncertainty up, while a re-acquisition after an outage still
+    # raises it at once.
+    v_g = sig_g ** 2 if gps_var0 is None else float(gps_var0)
+    VG = np.empty(n_out)
     # plain floats (numpy scalars would make every product in the loop a numpy scalar)
     q_h = math.radians(q.heading_rw_deg_sqrt_s) ** 2
     q_b = float(q.bias_rw_rad_s_sqrt_s) ** 2
@@ -638,18 +653,23 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
         Q[3, 3] = q_b * dt
         Q[4, 4] = q_s * dt
         Q[5, 5] = Q[6, 6] = sig_g ** 2 * (1.0 - phi * phi)
+        v_g = phi * phi * v_g + Q[5, 5]
         Q[7, 7] = q_c * dt
         P = F @ P @ F.T + Q
+        if fix[j]:
+            # the correlated error's size follows the accuracy the receiver reports now; worse than
+            # the model allows, the error may already be that large (process noise of this event,
+            # so the smoother sees it too)
+            new_sig, w_k = split(gsd_all[j])
+            if new_sig * new_sig > v_g:
+                P[5, 5] += new_sig * new_sig - v_g
+                P[6, 6] += new_sig * new_sig - v_g
+                v_g = new_sig * new_sig
+            sig_g = new_sig
         if smooth:
             XP[j], PP[j], FF[j] = x, P, F
         # --- GPS update: the fix is the position plus the correlated GPS error plus white noise
         if fix[j]:
-            # the correlated error's size follows the accuracy the receiver reports now
-            new_sig, w_k = split(gsd_all[j])
-            if new_sig > sig_g:  # a worse fix: the error may already be that large
-                P[5, 5] += new_sig ** 2 - sig_g ** 2
-                P[6, 6] += new_sig ** 2 - sig_g ** 2
-            sig_g = new_sig
             y0 = ge_all[j] - x[0] - x[5]
             y1 = gn_all[j] - x[1] - x[6]
             PH = P[:, [0, 1]] + P[:, [5, 6]]  # P H^T for H = [I2 0 0 I2 0]
@@ -682,13 +702,15 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
                 crej += 1
         P = 0.5 * (P + P.T)
         X[j] = x
+        VG[j] = v_g
         if PA is not None:
             PA[j] = P
         else:
             PD[j] = P.diagonal()
     if PA is not None:
         PD = np.diagonal(PA, axis1=1, axis2=2).copy()
-    res = EKFResult(inp.t[i_start:k_end], X, PD, used, rej, cused, crej, P, PA if keep_cov else None)
+    res = EKFResult(inp.t[i_start:k_end], X, PD, used, rej, cused, crej, P, PA if keep_cov else None,
+                    gps_var_m2=VG)
     if smooth and n_out > 1:
         xs, Ps = rts_smooth(X, PA, XP, PP, FF)
         res = replace(res, x=xs, P_diag=np.diagonal(Ps, axis1=1, axis2=2).copy(), x_filtered=X)

@@ -199,7 +199,7 @@ def test_oracle_trusting_the_true_inputs_drifts_less_than_ours(tmp_path):
     it = S.write_suite(tmp_path, [cfg])[0]
     o = pd.DataFrame(accuracy.oracle_runs(it["log"], it["truth"], it["gyro_calibration"], it["compass_calibration"]))
     drift = o[o.metric == "outage drift"].set_index("variant").value
-    assert set(drift.index) == set(accuracy.ORACLE_VARIANTS[:-1])  # no config: no ideal run
+    assert set(drift.index) == set(accuracy.ORACLE_VARIANTS) - {"ideal: trusted, exact GPS error model"}  # no config
     assert drift["true direction and step lengths, trusted"] < drift["ours"]
 
 
@@ -242,3 +242,17 @@ def test_tau_sensitivity_has_one_row_per_walk_and_tau_and_depends_on_tau(tmp_pat
 
 def test_gps_floor_of_exact_fixes_is_zero():
     assert accuracy.gps_offset_floor(np.arange(10.0), 0.0, 30.0) == 0.0
+
+
+def test_with_turns_replaces_only_the_gyro_heading_changes():
+    from walktraj import fusion
+
+    t = np.arange(0.0, 20.0, 0.5)
+    inp = fusion.EKFInputs(t=t, d_m=np.full(len(t), 0.7), dh_rad=np.full(len(t), 0.01), gps_e=np.full(len(t), np.nan),
+                           gps_n=np.full(len(t), np.nan), gps_sd=np.full(len(t), np.nan),
+                           gps_withheld=np.zeros(len(t), bool), compass_rad=np.full(len(t), np.nan),
+                           h0_rad=0.0, h0_sd_rad=0.1)
+    heading_deg = (350.0 + 3.0 * np.arange(0.0, 20.0, 0.1)) % 360.0  # 3 deg/s clockwise, through north
+    out = accuracy._with_turns(inp, np.arange(0.0, 20.0, 0.1), heading_deg)
+    assert np.allclose(out.dh_rad[1:], np.radians(1.5)) and out.dh_rad[0] == 0.0
+    assert np.array_equal(out.d_m, inp.d_m)

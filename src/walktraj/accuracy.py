@@ -259,7 +259,8 @@ def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=No
 #: The runs of :func:`oracle_runs`: our EKF, then with parts of its dead reckoning replaced by
 #: the truth.
 ORACLE_VARIANTS = ("ours", "true step lengths", "true phone heading as compass", "true direction and step lengths",
-                   "true direction and step lengths, trusted", "ideal: trusted, exact GPS error model")
+                   "true direction and step lengths, trusted", "ideal: trusted, exact GPS error model",
+                   "true walking turns as the gyro's")
 
 #: The EKF's dead-reckoning noise terms (:class:`walktraj.fusion.EKFNoise`), and the factor the
 #: "trusted" oracle run divides each of them by: told that its heading, steps and compass are
@@ -268,6 +269,14 @@ DR_NOISE_FIELDS = ("heading_rw_deg_sqrt_s", "turn_scale_frac", "bias_rw_rad_s_sq
                    "scale_rw_per_sqrt_s", "pos_rw_m_sqrt_s", "compass_deg", "compass_offset_deg",
                    "compass_offset_rw_deg_sqrt_s", "init_bias_rad_s", "init_scale")
 TRUSTED_DR_FACTOR = 10.0
+
+
+def _with_turns(inp, t_s, heading_deg):
+    """EKF inputs whose gyro heading changes are those of ``heading_deg`` (deg at times ``t_s``)."""
+    from dataclasses import replace
+
+    h = np.interp(inp.t, t_s, np.unwrap(np.radians(heading_deg)))
+    return replace(inp, dh_rad=np.r_[0.0, np.diff(h)])
 
 
 def oracle_runs(log, truth, gyro_calibration=None, compass_calibration=None, name: str = "",
@@ -288,7 +297,10 @@ def oracle_runs(log, truth, gyro_calibration=None, compass_calibration=None, nam
       fix's true sigma, no white part, the true correlation time; needs ``config``). It is
       nearly the estimator :func:`gps_offset_floor` describes (its correlated-error state keeps
       one sigma, the median fix's), so in expectation it comes close to the GPS floor: what it
-      scores on a suite shows how far a suite's realised figures scatter around the floor.
+      scores on a suite shows how far a suite's realised figures scatter around the floor;
+    * "true walking turns as the gyro's": our inputs, with only the gyro's heading changes
+      replaced by those of the direction of travel (the gyro measures the phone, which the hand
+      also turns a little against the path).
 
     In the other runs the filter is not told: its noise model is unchanged, so it still learns
     its heading, step scale and compass offset from the fixes.
@@ -336,7 +348,11 @@ def oracle_runs(log, truth, gyro_calibration=None, compass_calibration=None, nam
         if ideal and config is None:
             continue
         true_direction = variant.startswith("true direction") or ideal
-        inp = fusion.ekf_inputs(src if variant in ("ours", "true phone heading as compass") else true_lengths)
+        walk_turns = variant == "true walking turns as the gyro's"
+        inp = fusion.ekf_inputs(src if variant in ("ours", "true phone heading as compass") or walk_turns
+                                else true_lengths)
+        if walk_turns:
+            inp = _with_turns(inp, truth.t, truth.walk_heading_deg)
         if variant == "true phone heading as compass" or true_direction:
             key = truth.phone_heading_deg if variant == "true phone heading as compass" else truth.walk_heading_deg
             ok = np.isfinite(inp.compass_rad)
@@ -344,8 +360,7 @@ def oracle_runs(log, truth, gyro_calibration=None, compass_calibration=None, nam
             compass[ok] = np.radians(interp_angle(inp.t[ok], truth.t, key))
             inp = replace(inp, compass_rad=compass)
         if true_direction:
-            h = np.interp(inp.t, truth.t, np.unwrap(np.radians(truth.walk_heading_deg)))
-            inp = replace(inp, dh_rad=np.r_[0.0, np.diff(h)])
+            inp = _with_turns(inp, truth.t, truth.walk_heading_deg)
         noise = trusted if variant.endswith("trusted") else default
         if ideal:
             from .simulate import gps_error_scale

@@ -17,7 +17,8 @@ What it measures (wall time, best of ``--repeat`` runs, on a log made by
   (``walktraj.pipeline.process_log``, figures off);
 * ``pipeline_s``: everything after the parse: ``process_log`` time minus ``parse_s`` (or, without
   ``process_log``, the load's overhead over the parse plus the stages). ``ratio`` = pipeline_s /
-  parse_s; target <= 1.0;
+  parse_s; target <= 1.0. For the ratio the parse and ``process_log`` are timed alternately, best of
+  ``--repeat`` each, so that a change in a shared machine's load hits both of its sides;
 * memory: ``tracemalloc`` peak of Python allocations (numpy's included) of every stage on its own
   (``peak_mem_mb`` = that of ``process_log``), in a separate run (tracemalloc slows Python code, so not during timing), against
   the size of the decoded arrays (every ndarray of the loaded Walk); target peak <= 5 x decoded.
@@ -269,6 +270,26 @@ def memory(path: Path, out_dir: Path) -> dict:
     return out
 
 
+def interleaved(path: Path, out_dir: Path, repeat: int) -> tuple[float, float]:
+    """(best parse s, best process_log s), the two timed alternately ``repeat`` times each: a change
+    in the machine's load then hits both sides of the ratio, not one."""
+    import pandas as pd
+
+    process_log = find("walktraj.pipeline", "process_log")
+    options = find("walktraj.pipeline", "ProcessOptions")
+    best_parse = best_run = float("inf")
+    for _ in range(repeat):
+        gc.collect()
+        t = time.perf_counter()
+        pd.read_csv(path)
+        best_parse = min(best_parse, time.perf_counter() - t)
+        gc.collect()
+        t = time.perf_counter()
+        process_log(path, options(out_dir=out_dir / "process", method="ekf", figures=False))
+        best_run = min(best_run, time.perf_counter() - t)
+    return best_parse, best_run
+
+
 def profile_load(path: Path, top: int = 18) -> str:
     """cProfile of one walktraj.load, the top functions by cumulative time, as text."""
     from walktraj import load
@@ -353,9 +374,11 @@ def main(argv=None) -> int:
         load_s = by["load"]["seconds"]
         proc = by["pipeline: pipeline.process_log (ekf, no figures)"]
         if proc["seconds"] is not None and proc["status"] == "ok":
-            end_to_end = proc["seconds"]
+            # the ratio's two sides timed alternately (the stage table keeps its own timings)
+            parse_s, end_to_end = interleaved(path, work / "out", a.repeat)
             pipeline_s = end_to_end - parse_s
-            pipeline_def = "process_log (load + steps + track + map + outputs) minus the pandas parse"
+            pipeline_def = ("process_log (load + steps + track + map + outputs) minus the pandas parse, the two timed "
+                            "alternately, best of each")
         else:
             parts = [by[k]["seconds"] for k in ("compass: magnetometer.compass_heading", "steps: steps.detect_steps",
                                                 "track: fusion.run_track ekf", "map: maps.walk_map + save_map")

@@ -646,3 +646,13 @@ def test_ekf_gps_error_model_variance_jumps_with_the_accuracy_and_decays_back():
     # towards the usual one like the square of a Gauss-Markov error, exp(-2 dt / tau)
     tau = fusion.EKFNoise().gps_tau_s
     assert np.isclose(r.gps_var_m2[120], lo + (hi - lo) * np.exp(-2.0 * 59 / tau), rtol=1e-9)
+
+
+def test_resumed_ekf_equals_the_full_run_with_a_changing_accuracy():
+    # the correlated error's size and its model variance carry over to a resumed run
+    sd = np.r_[np.full(40, 3.0), np.full(20, 7.5), np.tile([3.0, 3.6], 30)]
+    inp = _fixes_only_inputs(sd)
+    full = fusion.ekf(inp, keep_cov=True)
+    for k in (59, 70):  # 59: the last worse fix, the next one better
+        r = fusion.ekf(inp, i_start=k + 1, x0=full.x[k], P0=full.P_all[k], gps_var0=full.gps_var_m2[k])
+        assert np.allclose(r.x, full.x[k + 1:], atol=1e-9) and np.allclose(r.P_diag, full.P_diag[k + 1:], atol=1e-9)

@@ -551,6 +551,12 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
         return math.sqrt(sd * sd - w2), math.sqrt(w2)
 
     sig_g = split(float(np.median(sd_ok)) if len(sd_ok) else 10.0)[0]
+    if i_start > 0:
+        # resumed: the correlated error's size is the last used fix's, as in a run from the start
+        used_before = np.flatnonzero(np.isfinite(inp.gps_e[:i_start]) & np.isfinite(inp.gps_sd[:i_start])
+                                     & ~np.asarray(inp.gps_withheld[:i_start], dtype=bool))
+        if len(used_before):
+            sig_g = split(float(inp.gps_sd[used_before[-1]]))[0]
     if x0 is None:
         x = np.array([inp.e0, inp.n0, inp.h0_rad, 0.0, 1.0, 0.0, 0.0, 0.0])
         gps0 = float(np.nanmax(inp.gps_sd)) if len(sd_ok) else 10.0

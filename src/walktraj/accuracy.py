@@ -271,6 +271,19 @@ DR_NOISE_FIELDS = ("heading_rw_deg_sqrt_s", "turn_scale_frac", "bias_rw_rad_s_sq
 TRUSTED_DR_FACTOR = 10.0
 
 
+def _track_rmse(tr, truth, te, tn) -> float:
+    """RMS distance (m) of a track from the truth (``te, tn`` on the track's plane)."""
+    err2 = (tr.east_m - np.interp(tr.t, truth.t, te)) ** 2 + (tr.north_m - np.interp(tr.t, truth.t, tn)) ** 2
+    return float(np.sqrt(np.mean(err2)))
+
+
+def _raw_gps_rmse(w, plane, truth, te, tn) -> float:
+    """RMS distance (m) of a walk's GPS fixes from the truth, on ``plane``."""
+    ge, gn = plane.to_enu(w.gps.lat, w.gps.lon)
+    return float(np.sqrt(np.mean((ge - np.interp(w.gps.t, truth.t, te)) ** 2
+                                 + (gn - np.interp(w.gps.t, truth.t, tn)) ** 2)))
+
+
 def _with_turns(inp, t_s, heading_deg):
     """EKF inputs whose gyro heading changes are those of ``heading_deg`` (deg at times ``t_s``)."""
     from dataclasses import replace
@@ -331,9 +344,7 @@ def oracle_runs(log, truth, gyro_calibration=None, compass_calibration=None, nam
                          load(compass_calibration) if compass_calibration is not None else None)
     te, tn = src.plane.to_enu(truth.lat, truth.lon)
     cum = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(te), np.diff(tn)))])
-    ge, gn = src.plane.to_enu(w.gps.lat, w.gps.lon)
-    gps_rmse = float(np.sqrt(np.mean((ge - np.interp(w.gps.t, truth.t, te)) ** 2
-                                     + (gn - np.interp(w.gps.t, truth.t, tn)) ** 2)))
+    gps_rmse = _raw_gps_rmse(w, src.plane, truth, te, tn)
     # each detected step's nearest true step
     ts, tt = src.steps.times_s, truth.step_times
     j = np.clip(np.searchsorted(tt, ts), 1, len(tt) - 1)
@@ -371,9 +382,8 @@ def oracle_runs(log, truth, gyro_calibration=None, compass_calibration=None, nam
             inp = replace(inp, gps_sd=sd, gps_white_sd=1e-3)  # (a white part of zero: 1 mm)
             noise = replace(trusted, gps_tau_s=config.gps_tau_s, gps_floor_m=1e-3)
         tr = fusion.ekf(inp, noise, smooth=True).track()
-        err2 = (tr.east_m - np.interp(tr.t, truth.t, te)) ** 2 + (tr.north_m - np.interp(tr.t, truth.t, tn)) ** 2
         rows.append({"walk": name, "variant": variant, "metric": "track RMSE ratio",
-                     "value": float(np.sqrt(np.mean(err2))) / gps_rmse, "unit": "x raw GPS"})
+                     "value": _track_rmse(tr, truth, te, tn) / gps_rmse, "unit": "x raw GPS"})
         causal = fusion.ekf(inp, noise, smooth=False).track()
         for o in outages:
             for metric, v in zip(("outage end error", "outage drift"), o.score(causal)):
@@ -746,14 +756,12 @@ def tau_sensitivity(suite, taus_s) -> pd.DataFrame:
         w, truth = load(it["log"]), it["truth"]
         src = fusion.prepare(w, load(it["gyro_calibration"]), load(it["compass_calibration"]))
         te, tn = src.plane.to_enu(truth.lat, truth.lon)
-        ge, gn = src.plane.to_enu(w.gps.lat, w.gps.lon)
-        raw = np.sqrt(np.mean((ge - np.interp(w.gps.t, truth.t, te)) ** 2 + (gn - np.interp(w.gps.t, truth.t, tn)) ** 2))
+        raw = _raw_gps_rmse(w, src.plane, truth, te, tn)
         inp = fusion.ekf_inputs(src)
         for tau in taus_s:
             tr = fusion.ekf(inp, replace(fusion.EKFNoise(), gps_tau_s=float(tau)), smooth=True).track()
-            err2 = (tr.east_m - np.interp(tr.t, truth.t, te)) ** 2 + (tr.north_m - np.interp(tr.t, truth.t, tn)) ** 2
             rows.append({"walk": it["config"].name, "true tau (s)": it["config"].gps_tau_s, "tau (s)": float(tau),
-                         "track RMSE ratio": float(np.sqrt(np.mean(err2)) / raw)})
+                         "track RMSE ratio": _track_rmse(tr, truth, te, tn) / raw})
     return pd.DataFrame(rows)
 
 

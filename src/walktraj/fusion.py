@@ -527,7 +527,8 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
     P0 : ndarray, shape (8, 8), optional
     gps_var0 : float, optional
         With ``x0``: the GPS error's model variance there (``EKFResult.gps_var_m2``); default the
-        median fix's.
+        stationary variance of the last used fix before ``i_start`` (of the median fix, from the
+        start).
     keep_cov : bool
         Keep the full covariance after every event (``P_all``), to resume from any event.
     smooth : bool

@@ -158,14 +158,17 @@ def test_withheld_blocks_score_each_method_against_fixes_it_did_not_see():
 
 def test_withheld_blocks_with_exact_fixes_measure_the_dead_reckoning(tmp_path):
     # GPS without error: a withheld fix is the true position, so the EKF's error across a 15 s
-    # gap is its dead reckoning's (under a metre here), and raw GPS's straight line cuts turns
+    # gap is its dead reckoning's (about a metre here), and raw GPS's straight line cuts turns.
+    # (On exact fixes the walk's measured GPS error model takes the dead reckoning's own slow
+    # drift for a slow GPS error, a correlation time of minutes, so the filter follows the fixes
+    # a little less than with the fallback's 60 s: 1.02 m, against 0.78 m.)
     import walktraj
     from walktraj import fusion
 
     cfg = S.suite(2, duration_s=150.0, outage_s=20.0)[1].with_(gps_sigma_m=0.0, gps_outages=())
     w = walktraj.load(S.write_suite(tmp_path, [cfg], calibration=False)[0]["log"])
     rows = {(m, k): v for m, k, v in accuracy.withheld_track_errors(w, fusion.prepare(w))}
-    assert rows[("ours", "track RMSE vs withheld fixes")] < 1.0
+    assert rows[("ours", "track RMSE vs withheld fixes")] < 0.7 * rows[("raw GPS", "track RMSE vs withheld fixes")]
     assert rows[("raw GPS", "track max error vs withheld fixes")] > rows[("ours", "track max error vs withheld fixes")]
 
 
@@ -238,6 +241,12 @@ def test_tau_sensitivity_has_one_row_per_walk_and_tau_and_depends_on_tau(tmp_pat
     sens = accuracy.tau_sensitivity(suite, (5.0, 200.0))
     assert len(sens) == 2 and set(sens["tau (s)"]) == {5.0, 200.0}
     assert not np.isclose(*sens["track RMSE ratio"])
+    # the walk's own correlation time, which the default run uses, is reported beside
+    from walktraj import fusion, load
+
+    it = suite[0]
+    inp = fusion.ekf_inputs(fusion.prepare(load(it["log"]), load(it["gyro_calibration"]), load(it["compass_calibration"])))
+    assert np.allclose(sens["measured tau (s)"], inp.gps_tau_s) and np.isfinite(inp.gps_tau_s)
 
 
 def test_gps_floor_of_exact_fixes_is_zero():

@@ -639,12 +639,13 @@ def test_ekf_accuracy_jitter_does_not_ratchet_the_gps_error_variance():
 def test_ekf_gps_error_model_variance_jumps_with_the_accuracy_and_decays_back():
     # one fix at 2.5 x the accuracy (a re-acquisition), then the usual accuracy again
     sd = np.r_[np.full(60, 3.0), [7.5], np.full(60, 3.0)]
-    r = fusion.ekf(_fixes_only_inputs(sd))
+    inp = _fixes_only_inputs(sd)
+    r = fusion.ekf(inp)
     lo, hi = 3.0 ** 2 - 0.5 ** 2, 7.5 ** 2 - 0.5 ** 2  # the correlated parts' variances (white 0.5 m)
     assert np.isclose(r.gps_var_m2[60], hi)
     # the next prediction still uses the worse fix's sigma; from then on the variance decays
     # towards the usual one like the square of a Gauss-Markov error, exp(-2 dt / tau)
-    tau = fusion.EKFNoise().gps_tau_s
+    tau = fusion.gps_tau_used(inp)
     assert np.isclose(r.gps_var_m2[120], lo + (hi - lo) * np.exp(-2.0 * 59 / tau), rtol=1e-9)
 
 
@@ -656,3 +657,79 @@ def test_resumed_ekf_equals_the_full_run_with_a_changing_accuracy():
     for k in (59, 70):  # 59: the last worse fix, the next one better
         r = fusion.ekf(inp, i_start=k + 1, x0=full.x[k], P0=full.P_all[k], gps_var0=full.gps_var_m2[k])
         assert np.allclose(r.x, full.x[k + 1:], atol=1e-9) and np.allclose(r.P_diag, full.P_diag[k + 1:], atol=1e-9)
+
+
+def _gm_fixes(tau_s, sigma_m, white_m, n=1800, seed=11, dt_s=1.0):
+    """A walker going east at 1.3 m/s, fixes every dt_s with Gauss-Markov (tau_s, sigma_m) plus
+    white (white_m) error per axis; returns (t, gps_e, gps_n, dr_e, dr_n, per-axis sd)."""
+    from scipy.signal import lfilter
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * dt_s
+    a = np.exp(-dt_s / tau_s)
+    w = rng.standard_normal((2, n))
+    w[:, 0] /= np.sqrt(1 - a * a)  # stationary start
+    g = lfilter([np.sqrt(1 - a * a) * sigma_m], [1.0, -a], w, axis=1) + white_m * rng.standard_normal((2, n))
+    dr_e = 1.3 * t
+    total = np.hypot(sigma_m, white_m)
+    return t, dr_e + g[0], g[1], dr_e, np.zeros(n), np.full(n, total)
+
+
+@pytest.mark.parametrize("tau_s", [15.0, 40.0, 120.0])
+def test_gps_error_model_recovers_the_correlation_time(tau_s):
+    # 30 min of 1 Hz fixes: the maximum-likelihood tau is within 35 % of the true one
+    m = fusion.gps_error_model(*_gm_fixes(tau_s, 4.0, 0.5))
+    assert m is not None and m.n_fixes == 1800
+    assert abs(np.log(m.tau_s / tau_s)) < np.log(1.35), m
+
+
+def test_gps_error_model_separates_the_white_part_from_the_gauss_markov_steps():
+    # tau 20 s, sigma 4 m: the correlated error alone moves ~1.3 m per fix, which the jumps-only
+    # estimate counts as white; the model finds the true 0.5 m white part
+    t, ge, gn, de, dn, sd = _gm_fixes(20.0, 4.0, 0.5)
+    m = fusion.gps_error_model(t, ge, gn, de, dn, sd)
+    assert abs(m.white_sd_m - 0.5) < 0.2, m
+    assert fusion.gps_white_sd(t, ge, gn, de, dn) > 0.8  # the jumps-only estimate, biased by them
+
+
+def test_gps_error_model_ignores_the_dead_reckonings_scale_and_rotation():
+    # a dead reckoning 8 % long and turned 5 degrees, off by 20 m at the start, gives the same model
+    t, ge, gn, de, dn, sd = _gm_fixes(40.0, 4.0, 0.5)
+    z = (de + 1j * dn) * 1.08 * np.exp(1j * np.radians(5.0)) + 20.0
+    a = fusion.gps_error_model(t, ge, gn, de, dn, sd)
+    b = fusion.gps_error_model(t, ge, gn, z.real, z.imag, sd)
+    assert np.isclose(a.tau_s, b.tau_s, rtol=1e-6) and np.isclose(a.white_sd_m, b.white_sd_m, rtol=1e-6)
+
+
+def test_gps_error_model_needs_enough_fixes():
+    t, ge, gn, de, dn, sd = _gm_fixes(40.0, 4.0, 0.5, n=fusion.GPS_MODEL_MIN_FIXES - 1)
+    assert fusion.gps_error_model(t, ge, gn, de, dn, sd) is None
+    # fixes without a reported accuracy say nothing about the model's size
+    assert fusion.gps_error_model(*_gm_fixes(40.0, 4.0, 0.5)[:5], np.full(1800, np.nan)) is None
+
+
+def test_ekf_takes_the_walks_correlation_time_unless_the_noise_model_sets_one():
+    inp = _fixes_only_inputs(np.full(60, 3.0))
+    assert fusion.gps_tau_used(inp) == fusion.GPS_TAU_FALLBACK_S  # not measured: the fallback
+    measured = replace(inp, gps_tau_s=12.0)
+    assert fusion.gps_tau_used(measured) == 12.0
+    assert fusion.gps_tau_used(measured, fusion.EKFNoise(gps_tau_s=90.0)) == 90.0
+    # and the filter uses it: its GPS error model variance decays with exp(-2 dt / 12 s)
+    sd = np.r_[np.full(30, 3.0), [7.5], np.full(29, 3.0)]
+    r = fusion.ekf(replace(_fixes_only_inputs(sd), gps_tau_s=12.0))
+    lo, hi = 3.0 ** 2 - 0.5 ** 2, 7.5 ** 2 - 0.5 ** 2
+    assert np.isclose(r.gps_var_m2[59], lo + (hi - lo) * np.exp(-2.0 * 28 / 12.0), rtol=1e-9)  # (as above)
+
+
+def test_ekf_inputs_measure_the_gps_error_model_on_the_kept_fixes(tmp_path):
+    import walktraj
+    from walktraj import simulate as S
+
+    cfg = S.suite(2, duration_s=150.0, outage_s=20.0)[0]
+    w = walktraj.load(S.write_suite(tmp_path, [cfg], calibration=False)[0]["log"])
+    src = fusion.prepare(w)
+    inp = fusion.ekf_inputs(src)
+    assert fusion.GPS_TAU_BOUNDS_S[0] <= inp.gps_tau_s <= fusion.GPS_TAU_BOUNDS_S[1]
+    few = np.zeros(len(src.gps_t), bool)
+    few[:fusion.GPS_MODEL_MIN_FIXES - 1] = True  # too few kept fixes: not measured
+    assert np.isnan(fusion.ekf_inputs(src, gps_keep=few).gps_tau_s)

@@ -733,7 +733,8 @@ def suite_figures(df: pd.DataFrame, suite) -> dict:
 
 def tau_sensitivity(suite, taus_s) -> pd.DataFrame:
     """Our smoothed track's RMSE over raw GPS's, per walk, with the EKF told other GPS error
-    correlation times (:attr:`walktraj.fusion.EKFNoise.gps_tau_s`), everything else unchanged.
+    correlation times (:attr:`walktraj.fusion.EKFNoise.gps_tau_s`) than the one it measures on
+    the walk (:func:`walktraj.fusion.gps_error_model`), everything else unchanged.
 
     Parameters
     ----------
@@ -745,7 +746,8 @@ def tau_sensitivity(suite, taus_s) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        Columns walk, true tau (s) (the simulator's), tau (s), track RMSE ratio (x raw GPS).
+        Columns walk, true tau (s) (the simulator's), measured tau (s) (the walk's, as our EKF
+        measures it; NaN: too few fixes), tau (s) (the one told), track RMSE ratio (x raw GPS).
     """
     from dataclasses import replace
 
@@ -760,7 +762,8 @@ def tau_sensitivity(suite, taus_s) -> pd.DataFrame:
         inp = fusion.ekf_inputs(src)
         for tau in taus_s:
             tr = fusion.ekf(inp, replace(fusion.EKFNoise(), gps_tau_s=float(tau)), smooth=True).track()
-            rows.append({"walk": it["config"].name, "true tau (s)": it["config"].gps_tau_s, "tau (s)": float(tau),
+            rows.append({"walk": it["config"].name, "true tau (s)": it["config"].gps_tau_s,
+                         "measured tau (s)": float(inp.gps_tau_s), "tau (s)": float(tau),
                          "track RMSE ratio": _track_rmse(tr, truth, te, tn) / raw})
     return pd.DataFrame(rows)
 

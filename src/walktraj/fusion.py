@@ -23,7 +23,8 @@ integrated vectorised beforehand (:func:`ekf_inputs`). Prediction over an event 
     e' = e + s d sin(hm),   n' = n + s d cos(hm),   b' = b,   s' = s
     g' = phi g,             phi = exp(-dt / tau),   c' = c
 
-The GPS error ``g`` is first-order Gauss-Markov (correlation time ``EKFNoise.gps_tau_s``). A fix
+The GPS error ``g`` is first-order Gauss-Markov, its correlation time measured on each walk
+(:func:`gps_error_model`, maximum likelihood on the fix-minus-dead-reckoning difference). A fix
 measures ``(e + g_e, n + g_n)`` plus white noise; its per-axis standard deviation ``h_acc / 1.515``
 (the platform's horizontal accuracy read as the radius of a 68 % circle of a circular Gaussian) is split
 into the white part measured on the walk (:func:`gps_white_sd`) and the correlated rest. The compass
@@ -379,10 +380,12 @@ class EKFNoise:
         residual; both change slowly.
     gps_floor_m : float
         Smallest per-axis GPS sigma (m) whatever the platform reports.
-    gps_tau_s : float
+    gps_tau_s : float or None
         Correlation time (s) of the GPS position error, modelled as first-order Gauss-Markov with
         the per-axis sigma of the reported accuracy: multipath and atmospheric errors of a
-        pedestrian receiver change over tens of seconds, not from fix to fix.
+        pedestrian receiver change over tens of seconds, not from fix to fix. None (default): the
+        walk's own, measured by :func:`gps_error_model` (``EKFInputs.gps_tau_s``), or
+        :data:`GPS_TAU_FALLBACK_S` where the walk has too few fixes; a number overrides both.
     gps_white_frac : float
         Share of a fix's error variance (the reported accuracy's) that is white (receiver noise,
         independent from fix to fix); the rest is the correlated part.
@@ -400,7 +403,7 @@ class EKFNoise:
     compass_offset_deg: float = 10.0
     compass_offset_rw_deg_sqrt_s: float = 0.1
     gps_floor_m: float = 1.5
-    gps_tau_s: float = 60.0
+    gps_tau_s: float | None = None
     gps_white_frac: float = 0.25
     init_bias_rad_s: float = 0.003
     init_scale: float = 0.15
@@ -438,6 +441,10 @@ class EKFInputs:
     gap_len_s : ndarray, shape (k,), optional
         Length (s) of the whole gap that ``gap_s`` belongs to (a gap spans several events: each
         adds its share of the gap's uncertainty).
+    gps_tau_s : float
+        Correlation time (s) of the GPS error's correlated part, measured on the walk
+        (:func:`gps_error_model`); NaN: :data:`GPS_TAU_FALLBACK_S`. ``EKFNoise.gps_tau_s``,
+        when given, overrides it.
     """
 
     t: np.ndarray
@@ -455,6 +462,7 @@ class EKFInputs:
     gps_white_sd: float = float("nan")
     gap_s: np.ndarray | None = None
     gap_len_s: np.ndarray | None = None
+    gps_tau_s: float = float("nan")
 
 
 @dataclass
@@ -597,7 +605,7 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
     q_p = float(q.pos_rw_m_sqrt_s) ** 2
     r_c = math.radians(q.compass_deg) ** 2
     q_c = math.radians(q.compass_offset_rw_deg_sqrt_s) ** 2
-    tau, step_frac, turn_frac = float(q.gps_tau_s), float(q.step_frac), float(q.turn_scale_frac)
+    tau, step_frac, turn_frac = gps_tau_used(inp, q), float(q.step_frac), float(q.turn_scale_frac)
     H_c = np.zeros(NX)
     H_c[2] = H_c[7] = 1.0
     H_g = np.zeros((2, NX))
@@ -1161,7 +1169,13 @@ def ekf_inputs(src: WalkSources, gps_keep=None, compass_rate_hz: float = 1.0) ->
     """The EKF's event grid for a walk: steps, GPS fixes (withheld ones included as events), and the
     compass every ``1 / compass_rate_hz`` s (circular mean over that second, dropped if any sample in
     it is flagged disturbed). A fix without a reported accuracy gets 10 m (the median accuracy
-    :func:`good_gps` still accepts); ``gps_keep`` (bool per fix) marks the fixes not withheld."""
+    :func:`good_gps` still accepts); ``gps_keep`` (bool per fix) marks the fixes not withheld.
+
+    The GPS error's correlation time comes from :func:`gps_error_model` on the kept fixes. Its
+    white part stays the one the fix-to-fix jumps give (:func:`gps_white_sd`), not the model's:
+    in the filter it also stands for the dead reckoning's own error from one fix to the next,
+    which it models nowhere else (measured, the model's white part, near zero on the thesis
+    walk, moved chapter 5's predicted-fix score on it from 4.8 to 5.3 m)."""
     ts = src.steps.times_s if src.steps is not None else np.zeros(0)
     t0, t1 = float(src.t_gyro[0]), float(src.t_gyro[-1])
     comp = src.compass
@@ -1223,9 +1237,19 @@ def ekf_inputs(src: WalkSources, gps_keep=None, compass_rate_hz: float = 1.0) ->
         a, b = src.t_gyro[g], src.t_gyro[g + 1]
         i = np.clip(np.searchsorted(a, t_ev, side="left") - 1, 0, len(a) - 1)  # the gap begun last
         gap_len = np.where(gap > 0, np.maximum((b - a)[i], gap), 0.0)
-    return EKFInputs(t_ev, d_ev, dh_ev, ge, gn, gsd, wh, cr,
-                     float(np.radians(src.h0_deg)), float(np.radians(src.h0_sd_deg)), e0, n0, white,
-                     gap if gap.any() else None, gap_len)
+    inp = EKFInputs(t_ev, d_ev, dh_ev, ge, gn, gsd, wh, cr,
+                    float(np.radians(src.h0_deg)), float(np.radians(src.h0_sd_deg)), e0, n0, white,
+                    gap if gap.any() else None, gap_len)
+    model = inputs_gps_error_model(inp)
+    return replace(inp, gps_tau_s=model.tau_s) if model is not None else inp
+
+
+def inputs_gps_error_model(inp: EKFInputs) -> GPSErrorModel | None:
+    """:func:`gps_error_model` on the kept fixes of the EKF's inputs, against their gyro dead
+    reckoning from the initial heading (None: too few fixes)."""
+    kept = np.isfinite(inp.gps_e) & ~np.asarray(inp.gps_withheld, dtype=bool)
+    dr = _dead_reckon_events(inp.d_m, inp.dh_rad, inp.h0_rad, kept)
+    return gps_error_model(inp.t[kept], inp.gps_e[kept], inp.gps_n[kept], *dr, inp.gps_sd[kept])
 
 
 def _dead_reckon_events(d_m, dh_rad, h0_rad, sel):
@@ -1264,6 +1288,139 @@ def gps_white_sd(t_s, gps_e, gps_n, dr_e, dr_n) -> float:
         j = np.diff(np.asarray(g, dtype=float) - np.asarray(d, dtype=float))[ok]
         var.append((1.4826 * np.median(np.abs(j - np.median(j)))) ** 2)
     return float(np.sqrt(np.mean(var) / 2.0))
+
+
+#: Without enough fixes to measure it (:func:`gps_error_model`), the EKF takes the GPS error's
+#: correlation time (s) as this: multipath and atmospheric errors of a pedestrian receiver change
+#: over tens of seconds.
+GPS_TAU_FALLBACK_S = 60.0
+#: The GPS error model is measured only on a walk with at least this many fixes ...
+GPS_MODEL_MIN_FIXES = 30
+#: ... its correlation time searched between these bounds (s): from a few fixes to longer than
+#: most walks' stretches between outages ...
+GPS_TAU_BOUNDS_S = (5.0, 300.0)
+#: ... and its white part's share of the reported variance between these.
+GPS_WHITE_FRAC_BOUNDS = (1e-3, 0.9)
+
+
+@dataclass
+class GPSErrorModel:
+    """A walk's GPS error model, as :func:`gps_error_model` measured it.
+
+    Attributes
+    ----------
+    tau_s : float
+        Correlation time (s) of the correlated part.
+    white_sd_m : float
+        Per-axis sigma (m) of the white part.
+    sigma_m : float
+        Per-axis sigma (m) of the whole error: the walk's median reported accuracy's.
+    n_fixes : int
+        Fixes it was measured on.
+    """
+
+    tau_s: float
+    white_sd_m: float
+    sigma_m: float
+    n_fixes: int
+
+
+def _gm_white_nll(t_s, r_e, r_n, var_m2, tau_s, white_frac):
+    """Negative log-likelihood of residuals under Gauss-Markov plus white noise, for many models.
+
+    One scalar Kalman filter per candidate ``(tau_s[i], white_frac[i])``, all run together along
+    the fixes (a loop at fix rate over arrays of candidates). Both axes share the model.
+    """
+    sig2 = var_m2 * (1.0 - white_frac)
+    w2 = var_m2 * white_frac
+    phi_all = np.exp(-np.diff(t_s)[:, None] / tau_s[None, :])
+    xe = np.zeros(len(tau_s))
+    xn = np.zeros(len(tau_s))
+    p = sig2.copy()
+    total = np.zeros(len(tau_s))
+    for k in range(len(t_s)):
+        if k:
+            phi = phi_all[k - 1]
+            p = phi * phi * p + sig2 * (1.0 - phi * phi)
+            xe *= phi
+            xn *= phi
+        s_ = p + w2
+        ye, yn = r_e[k] - xe, r_n[k] - xn
+        total += 2.0 * np.log(s_) + (ye * ye + yn * yn) / s_
+        g = p / s_
+        xe += g * ye
+        xn += g * yn
+        p = (1.0 - g) * p
+    return 0.5 * total
+
+
+def gps_error_model(t_s, gps_e, gps_n, dr_e, dr_n, gps_sd, floor_m: float | None = None) -> GPSErrorModel | None:
+    """A walk's GPS error model (correlation time and white part), by maximum likelihood on its fixes.
+
+    The fix-minus-dead-reckoning difference, once the dead reckoning is fitted to the fixes by one
+    offset, scale and rotation (least squares: its start, step scale and initial heading, which the
+    EKF learns as well), is the GPS error plus what the dead reckoning still gets wrong. It is
+    modelled as the EKF models the GPS error: a first-order Gauss-Markov part plus a white part,
+    each axis alike, together as large as the walk's median reported accuracy says. The
+    correlation time and the white part's share are those that make the differences most likely
+    (scalar Kalman filters at fix rate give the likelihood, over a grid of candidates, then a finer
+    grid around the best).
+
+    Both are measured together because each changes what the other must explain: over one second a
+    Gauss-Markov error of sigma 4 m and a 30 s correlation time already moves by 1 m, which a white
+    part measured from fix-to-fix jumps alone (:func:`gps_white_sd`) counts as white.
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (k,)
+        Fix times (s), increasing.
+    gps_e, gps_n, dr_e, dr_n : ndarray, shape (k,)
+        Fixes and dead-reckoned positions there (m).
+    gps_sd : ndarray, shape (k,)
+        Per-axis sigma (m) of each fix from its reported accuracy.
+    floor_m : float, optional
+        Smallest per-axis sigma (m), as in the EKF (default ``EKFNoise.gps_floor_m``).
+
+    Returns
+    -------
+    GPSErrorModel or None
+        None with fewer than :data:`GPS_MODEL_MIN_FIXES` fixes that have a reported accuracy.
+    """
+    t = np.asarray(t_s, dtype=float)
+    sd = np.asarray(gps_sd, dtype=float)
+    ok = np.isfinite(t) & np.isfinite(sd) & np.isfinite(gps_e) & np.isfinite(gps_n) & np.isfinite(dr_e)
+    if ok.sum() < GPS_MODEL_MIN_FIXES:
+        return None
+    z = (np.asarray(gps_e, dtype=float) + 1j * np.asarray(gps_n, dtype=float))[ok]
+    d = (np.asarray(dr_e, dtype=float) + 1j * np.asarray(dr_n, dtype=float))[ok]
+    A = np.column_stack([np.ones_like(d), d])
+    r = z - A @ np.linalg.lstsq(A, z, rcond=None)[0]
+    sd_m = max(float(np.median(sd[ok])), EKFNoise.gps_floor_m if floor_m is None else float(floor_m))
+    tt = t[ok]
+    lt_lo, lt_hi = (math.log(b) for b in GPS_TAU_BOUNDS_S)
+    lw_lo, lw_hi = (math.log(b) for b in GPS_WHITE_FRAC_BOUNDS)
+
+    def best(lt, lw):
+        LT, LW = (a.ravel() for a in np.meshgrid(lt, lw, indexing="ij"))
+        i = int(np.argmin(_gm_white_nll(tt, r.real, r.imag, sd_m * sd_m, np.exp(LT), np.exp(LW))))
+        return LT[i], LW[i]
+
+    # coarse grid, then a grid of one coarse step either side (log tau, log white share)
+    lt, lw = np.linspace(lt_lo, lt_hi, 25), np.linspace(lw_lo, lw_hi, 13)
+    c_t, c_w = best(lt, lw)
+    st, sw = lt[1] - lt[0], lw[1] - lw[0]
+    c_t, c_w = best(np.clip(np.linspace(c_t - st, c_t + st, 9), lt_lo, lt_hi),
+                    np.clip(np.linspace(c_w - sw, c_w + sw, 9), lw_lo, lw_hi))
+    return GPSErrorModel(float(math.exp(c_t)), float(sd_m * math.sqrt(math.exp(c_w))), sd_m, int(ok.sum()))
+
+
+def gps_tau_used(inp: EKFInputs, noise: EKFNoise | None = None) -> float:
+    """The GPS error's correlation time (s) :func:`ekf` uses: ``noise.gps_tau_s`` if given, else the
+    walk's measured ``inp.gps_tau_s``, else :data:`GPS_TAU_FALLBACK_S`."""
+    q = noise or EKFNoise()
+    if q.gps_tau_s is not None:
+        return float(q.gps_tau_s)
+    return float(inp.gps_tau_s) if math.isfinite(inp.gps_tau_s) else GPS_TAU_FALLBACK_S
 
 
 # --------------------------------------------------------------------------------------------

@@ -733,3 +733,23 @@ def test_ekf_inputs_measure_the_gps_error_model_on_the_kept_fixes(tmp_path):
     few = np.zeros(len(src.gps_t), bool)
     few[:fusion.GPS_MODEL_MIN_FIXES - 1] = True  # too few kept fixes: not measured
     assert np.isnan(fusion.ekf_inputs(src, gps_keep=few).gps_tau_s)
+
+
+def test_cli_track_reports_the_gps_correlation_time_and_where_it_came_from(capsys):
+    import json
+
+    log, g, c = _thesis_paths()
+    rc, out, _ = _cli(["track", log, "--gyro-calibration", g, "--compass-calibration", c], capsys)
+    assert rc == 0 and "GPS error correlation time:" in out and "measured on this walk's kept fixes" in out
+    # every fix but the first 20 withheld: too few left to measure it, so the default, said so
+    rc, out, _ = _cli(["track", log, "--gps-outage", "20:10000", "--json"], capsys)
+    d = json.loads(out)["details"]
+    assert d["gps_tau_source"] == "fallback" and d["gps_tau_s"] == fusion.GPS_TAU_FALLBACK_S
+
+
+def test_ekf_result_records_the_correlation_time_it_used():
+    inp = replace(_fixes_only_inputs(np.full(40, 3.0)), gps_tau_s=25.0)
+    assert (fusion.ekf(inp).gps_tau_s, fusion.ekf(inp).gps_tau_source) == (25.0, "measured")
+    r = fusion.ekf(inp, fusion.EKFNoise(gps_tau_s=80.0))
+    assert (r.gps_tau_s, r.gps_tau_source) == (80.0, "given")
+    assert fusion.ekf(_fixes_only_inputs(np.full(40, 3.0))).gps_tau_source == "fallback"

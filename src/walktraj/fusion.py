@@ -484,6 +484,11 @@ class EKFResult:
     gps_var_m2 : ndarray, shape (k,), or None
         After each event, the variance (m^2, per axis) the Gauss-Markov model allows the GPS error
         (its unconditional variance; see :func:`ekf`), to resume a run from any event.
+    gps_tau_s : float
+        The GPS error's correlation time (s) the run used (:func:`gps_tau_used`).
+    gps_tau_source : str
+        Where it came from: "given" (``EKFNoise.gps_tau_s``), "measured" (on the walk's fixes,
+        :func:`gps_error_model`) or "fallback" (too few fixes: :data:`GPS_TAU_FALLBACK_S`).
     """
 
     t: np.ndarray
@@ -497,6 +502,8 @@ class EKFResult:
     P_all: np.ndarray | None = None
     x_filtered: np.ndarray | None = None
     gps_var_m2: np.ndarray | None = None
+    gps_tau_s: float = float("nan")
+    gps_tau_source: str = ""
 
     @property
     def heading_deg(self) -> np.ndarray:
@@ -725,7 +732,7 @@ def ekf(inp: EKFInputs, noise: EKFNoise | None = None, *, i_start: int = 0, i_st
     if PA is not None:
         PD = np.diagonal(PA, axis1=1, axis2=2).copy()
     res = EKFResult(inp.t[i_start:k_end], X, PD, used, rej, cused, crej, P, PA if keep_cov else None,
-                    gps_var_m2=VG)
+                    gps_var_m2=VG, gps_tau_s=tau, gps_tau_source=gps_tau_source(inp, q))
     if smooth and n_out > 1:
         xs, Ps = rts_smooth(X, PA, XP, PP, FF)
         res = replace(res, x=xs, P_diag=np.diagonal(Ps, axis1=1, axis2=2).copy(), x_filtered=X)
@@ -1414,6 +1421,14 @@ def gps_error_model(t_s, gps_e, gps_n, dr_e, dr_n, gps_sd, floor_m: float | None
     return GPSErrorModel(float(math.exp(c_t)), float(sd_m * math.sqrt(math.exp(c_w))), sd_m, int(ok.sum()))
 
 
+def gps_tau_source(inp: EKFInputs, noise: EKFNoise | None = None) -> str:
+    """Where :func:`gps_tau_used` takes the correlation time from: "given", "measured" or
+    "fallback"."""
+    if noise is not None and noise.gps_tau_s is not None:
+        return "given"
+    return "measured" if math.isfinite(inp.gps_tau_s) else "fallback"
+
+
 def gps_tau_used(inp: EKFInputs, noise: EKFNoise | None = None) -> float:
     """The GPS error's correlation time (s) :func:`ekf` uses: ``noise.gps_tau_s`` if given, else the
     walk's measured ``inp.gps_tau_s``, else :data:`GPS_TAU_FALLBACK_S`."""
@@ -1676,7 +1691,8 @@ def run_track(walk, method: str = "ekf", gyro_calibration=None, compass_calibrat
         details.update(gps_used=r.gps_used, gps_rejected=r.gps_rejected, compass_used=r.compass_used,
                        compass_rejected=r.compass_rejected, smoothed=bool(smooth),
                        final_gyro_bias_rad_s=float(r.x[-1, 3]) if len(r.x) else None,
-                       final_step_scale=float(r.x[-1, 4]) if len(r.x) else None)
+                       final_step_scale=float(r.x[-1, 4]) if len(r.x) else None,
+                       gps_tau_s=r.gps_tau_s, gps_tau_source=r.gps_tau_source)
     lat = lon = None
     if src.plane is not None:
         lat, lon = src.plane.to_latlon(tr.east_m, tr.north_m)

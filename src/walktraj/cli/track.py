@@ -183,6 +183,9 @@ def run(args) -> int:
         print(f"  EKF: {d['gps_used']} GPS updates ({d['gps_rejected']} rejected), {d['compass_used']} compass "
               f"updates ({d['compass_rejected']} rejected), final gyro bias {d['final_gyro_bias_rad_s']:+.4f} rad/s, "
               f"step scale {d['final_step_scale']:.3f}")
+        why = {"measured": "measured on this walk's kept fixes",
+               "fallback": f"the default: fewer than {fusion.GPS_MODEL_MIN_FIXES} kept fixes to measure it on"}
+        print(f"  GPS error correlation time: {d['gps_tau_s']:.0f} s, {why.get(d['gps_tau_source'], d['gps_tau_source'])}")
     if shown is not None and trimmed:
         print(f"  trimmed {shown.hidden_start_m:.0f} m / {shown.hidden_end_m:.0f} m: shown {int(shown.keep.sum())} "
               f"of {len(tr)} points")

@@ -753,3 +753,20 @@ def test_ekf_result_records_the_correlation_time_it_used():
     r = fusion.ekf(inp, fusion.EKFNoise(gps_tau_s=80.0))
     assert (r.gps_tau_s, r.gps_tau_source) == (80.0, "given")
     assert fusion.ekf(_fixes_only_inputs(np.full(40, 3.0))).gps_tau_source == "fallback"
+
+
+def test_gm_white_likelihood_is_the_gaussian_one():
+    # the scalar Kalman filter's likelihood equals the dense multivariate normal's: covariance
+    # sigma^2 exp(-|dt| / tau) + white^2 I on each axis, irregular times included
+    from scipy.stats import multivariate_normal
+
+    rng = np.random.default_rng(5)
+    t = np.cumsum(rng.uniform(0.5, 3.0, 40))
+    re, rn = rng.normal(0, 3, 40), rng.normal(0, 3, 40)
+    var, taus, fracs = 16.0, np.array([8.0, 40.0]), np.array([0.05, 0.3])
+    got = fusion._gm_white_nll(t, re, rn, var, taus, fracs)
+    for i in range(2):
+        C = var * (1 - fracs[i]) * np.exp(-np.abs(t[:, None] - t[None, :]) / taus[i]) + var * fracs[i] * np.eye(40)
+        ll = multivariate_normal(np.zeros(40), C).logpdf(re) + multivariate_normal(np.zeros(40), C).logpdf(rn)
+        # the filter leaves out the constant 2 * n / 2 * log(2 pi)
+        assert np.isclose(got[i], -ll - 40 * np.log(2 * np.pi), rtol=1e-10), (got[i], -ll)

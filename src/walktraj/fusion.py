@@ -1340,14 +1340,18 @@ def _gm_white_nll(t_s, r_e, r_n, var_m2, tau_s, white_frac):
     """
     sig2 = var_m2 * (1.0 - white_frac)
     w2 = var_m2 * white_frac
-    phi_all = np.exp(-np.diff(t_s)[:, None] / tau_s[None, :])
+    rate = -1.0 / tau_s
+    dts = np.r_[0.0, np.diff(t_s)]
+    chunk = 512  # fixes whose decay factors are computed at once: fast, and memory O(chunk m)
     xe = np.zeros(len(tau_s))
     xn = np.zeros(len(tau_s))
     p = sig2.copy()
     total = np.zeros(len(tau_s))
     for k in range(len(t_s)):
+        if k % chunk == 0:
+            phis = np.exp(dts[k:k + chunk, None] * rate[None, :])
         if k:
-            phi = phi_all[k - 1]
+            phi = phis[k % chunk]
             p = phi * phi * p + sig2 * (1.0 - phi * phi)
             xe *= phi
             xn *= phi

@@ -265,3 +265,26 @@ def test_with_turns_replaces_only_the_gyro_heading_changes():
     out = accuracy._with_turns(inp, np.arange(0.0, 20.0, 0.1), heading_deg)
     assert np.allclose(out.dh_rad[1:], np.radians(1.5)) and out.dh_rad[0] == 0.0
     assert np.array_equal(out.d_m, inp.d_m)
+
+
+def test_median_interval_holds_the_median_and_narrows_with_more_walks():
+    rng = np.random.default_rng(4)
+    few, many = rng.normal(0.65, 0.15, 12), rng.normal(0.65, 0.15, 400)
+    lo, hi = accuracy.median_interval(few)
+    assert lo < np.median(few) < hi
+    lo2, hi2 = accuracy.median_interval(many)
+    assert lo2 < np.median(many) < hi2 and (hi2 - lo2) < 0.5 * (hi - lo)
+    # seeded: the same figures from build to build
+    assert accuracy.median_interval(few) == (lo, hi)
+
+
+def test_median_interval_of_equal_values_and_of_too_few():
+    assert accuracy.median_interval(np.zeros(12)) == (0.0, 0.0)
+    assert all(np.isnan(accuracy.median_interval([0.7])))
+
+
+def test_targets_table_bounds_each_median_by_its_interval(tmp_path):
+    df = pd.DataFrame(_evaluate(tmp_path).rows + _evaluate(tmp_path / "b", seed=7, name="another").rows)
+    t = accuracy.targets_table(df)
+    assert list(t.metric) == list(accuracy.TARGETS)
+    assert (t["median, 95 % low"] <= t["median"] + 1e-12).all() and (t["median"] <= t["median, 95 % high"] + 1e-12).all()

@@ -640,6 +640,35 @@ def pooled_ratio(track_rmse_m, raw_rmse_m) -> float:
     return float(np.sqrt(np.mean(a ** 2)) / np.sqrt(np.mean(b ** 2)))
 
 
+#: Confidence of :func:`median_interval` and the bootstrap's resamples (seeded: the book's figures
+#: do not change from build to build).
+MEDIAN_CONFIDENCE = 0.95
+MEDIAN_RESAMPLES = 9999
+
+
+def median_interval(values, confidence: float = MEDIAN_CONFIDENCE, seed: int = 0) -> tuple[float, float]:
+    """Bootstrap interval of the median of ``values`` (one per walk): how far the median of a
+    dozen walks could as well have fallen (percentile bootstrap over the walks,
+    :func:`scipy.stats.bootstrap`, :data:`MEDIAN_RESAMPLES` resamples, seeded).
+
+    Returns
+    -------
+    (low, high) : float
+        NaN for fewer than two values.
+    """
+    from scipy.stats import bootstrap
+
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if len(v) < 2:
+        return float("nan"), float("nan")
+    if np.ptp(v) == 0:
+        return float(v[0]), float(v[0])
+    ci = bootstrap((v,), np.median, confidence_level=confidence, n_resamples=MEDIAN_RESAMPLES, method="percentile",
+                   rng=np.random.default_rng(seed)).confidence_interval
+    return float(ci.low), float(ci.high)
+
+
 def targets_table(df: pd.DataFrame) -> pd.DataFrame:
     """Our method against each target: the median and the worst walk, and whether each meets it.
 
@@ -653,6 +682,10 @@ def targets_table(df: pd.DataFrame) -> pd.DataFrame:
     track's RMSE (m), ours or the floor's, over the RMS over the walks of the raw GPS RMSE. The
     RMS of the per-walk ratios would not do: a walk whose fixes happen to be good divides by a
     small number, so even an estimator that reaches the floor scores above it that way.
+
+    ``median, 95 % low`` and ``... high`` bound the median by a bootstrap over the walks
+    (:func:`median_interval`): a target whose limit lies inside is met or missed within the
+    scatter of the suite's walks.
     """
     both = pd.concat([df[df.metric != "track RMSE ratio"], rmse_ratio(df)], ignore_index=True)
     metres = df[df.metric == "track RMSE"].pivot(index="walk", columns="method", values="value")
@@ -665,8 +698,10 @@ def targets_table(df: pd.DataFrame) -> pd.DataFrame:
         if metric == "track RMSE ratio":
             rms = pooled_ratio(metres["ours"], metres["raw GPS"])
             floor = pooled_ratio(metres["GPS floor"], metres["raw GPS"]) if "GPS floor" in metres else float("nan")
-        rows.append({"target": text.format(limit), "limit": limit, "unit": unit,
-                     "median": float(v.median()), "worst walk": float(v.max()),
+        lo, hi = median_interval(v)
+        rows.append({"target": text.format(limit), "metric": metric, "limit": limit, "unit": unit,
+                     "median": float(v.median()), "median, 95 % low": lo, "median, 95 % high": hi,
+                     "worst walk": float(v.max()),
                      "RMS over walks": rms, "GPS floor (RMS over walks)": floor,
                      "median meets it": bool(v.median() <= limit), "every walk meets it": bool(v.max() <= limit)})
     return pd.DataFrame(rows).set_index("target")
@@ -692,7 +727,8 @@ def evaluate_suite(suite) -> pd.DataFrame:
 
 #: The columns of :func:`suite_figures`, in order.
 SUITE_FIGURES = ("walks", "median walk (s)", "median outage start (s)", "raw GPS RMSE (median m)",
-                 "track ratio, ours (median)",
+                 "track ratio, ours (median)", "track ratio, ours (median, 95 % low)",
+                 "track ratio, ours (median, 95 % high)",
                  "track ratio, thesis (median)", "track ratio, ours (pooled)", "track ratio, GPS floor (pooled)",
                  "outage end, ours (median %)", "outage end, GPS floor (RMS %)", "outage drift, ours (median %)",
                  "outage drift, thesis (median %)")
@@ -711,7 +747,8 @@ def suite_figures(df: pd.DataFrame, suite) -> dict:
     Returns
     -------
     dict
-        Keyed by :data:`SUITE_FIGURES`: medians over the walks, pooled track ratios
+        Keyed by :data:`SUITE_FIGURES`: medians over the walks (our track ratio's with its
+        bootstrap interval, :func:`median_interval`), pooled track ratios
         (:func:`pooled_ratio`) and the outage's GPS floor (RMS over the walks, see
         :func:`targets_table`).
     """
@@ -725,7 +762,9 @@ def suite_figures(df: pd.DataFrame, suite) -> dict:
     return dict(zip(SUITE_FIGURES, (
         len(suite), float(np.median(walk_s)), float(np.median(starts)) if starts else float("nan"),
         med(df, "track RMSE", "raw GPS"),
-        med(ratio, "track RMSE ratio", "ours"), med(ratio, "track RMSE ratio", "thesis"),
+        med(ratio, "track RMSE ratio", "ours"),
+        *median_interval(ratio[(ratio.metric == "track RMSE ratio") & (ratio.method == "ours")].value),
+        med(ratio, "track RMSE ratio", "thesis"),
         float(by_unit.loc["x raw GPS", "RMS over walks"]), float(by_unit.loc["x raw GPS", "GPS floor (RMS over walks)"]),
         med(df, "outage end error", "ours"), float(by_unit.loc["% of distance in outage", "GPS floor (RMS over walks)"]),
         med(df, "outage drift", "ours"), med(df, "outage drift", "thesis"))))

@@ -54,7 +54,7 @@ def main(argv=None) -> int:
     ap.add_argument("--full-route", action="store_true", help="the simulator's full route (~270 s) instead")
     ap.add_argument("--outage", type=float, default=60.0, help="each walk's GPS outage (s; default 60)")
     ap.add_argument("--seed", type=int, default=2015, help="the suite's seed (default 2015, the book's)")
-    ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2; 1: none)")
     ap.add_argument("--save", type=Path, help="also write the JSON figures here")
     args = ap.parse_args(argv)
     if args.walks < 2:
@@ -64,8 +64,13 @@ def main(argv=None) -> int:
     duration = None if args.full_route else args.duration
     configs = simulate.suite(args.walks, duration_s=duration, seed=args.seed, outage_s=args.outage)
     t0 = time.perf_counter()
-    with tempfile.TemporaryDirectory() as folder, ProcessPoolExecutor(max(1, args.jobs)) as ex:
-        rows = [r for rs in ex.map(_score, [{"config": c, "folder": folder} for c in configs]) for r in rs]
+    with tempfile.TemporaryDirectory() as folder:
+        items = [{"config": c, "folder": folder} for c in configs]
+        if args.jobs > 1:
+            with ProcessPoolExecutor(args.jobs) as ex:
+                rows = [r for rs in ex.map(_score, items) for r in rs]
+        else:  # in this process (also where the script is imported, not run)
+            rows = [r for it in items for r in _score(it)]
     elapsed = time.perf_counter() - t0
     df = pd.DataFrame(rows)
     targets = accuracy.targets_table(df)

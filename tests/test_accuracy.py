@@ -1,6 +1,7 @@
 """The accuracy measures: zero where the estimate is the truth, and they see an error."""
 import numpy as np
 import pandas as pd
+import pytest
 
 from walktraj import accuracy
 from walktraj import simulate as S
@@ -288,3 +289,28 @@ def test_targets_table_bounds_each_median_by_its_interval(tmp_path):
     t = accuracy.targets_table(df)
     assert list(t.metric) == list(accuracy.TARGETS)
     assert (t["median, 95 % low"] <= t["median"] + 1e-12).all() and (t["median"] <= t["median, 95 % high"] + 1e-12).all()
+
+
+def test_accuracy_suite_benchmark_writes_what_the_chapter_reads(tmp_path, capsys):
+    # the benchmark's saved JSON goes through large_suite_table; its figures are the targets
+    # table's on the same walks
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "accuracy_suite", Path(__file__).resolve().parents[1] / "benchmarks" / "accuracy_suite.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    out = tmp_path / "suite.json"
+    assert bench.main(["--walks", "2", "--duration", "40", "--outage", "15", "--jobs", "1", "--save", str(out)]) == 0
+    last = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    table = accuracy.large_suite_table([out])
+    assert table.walks.item() == 2 and np.isclose(table["track ratio (median)"].item(),
+                                                  last["targets"]["track RMSE ratio"]["median"])
+    assert table["track ratio, 95 % low"].item() <= table["track ratio (median)"].item() <= table["track ratio, 95 % high"].item()
+    # a file that is not the benchmark's says which and what is missing
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"walks": 2}))
+    with pytest.raises(ValueError, match=r"bad\.json: no targets"):
+        accuracy.large_suite_table([bad])

@@ -557,6 +557,37 @@ class SpeedFigures:
     figures: dict
 
 
+#: The columns of :func:`large_suite_table`, in order.
+LARGE_SUITE_COLUMNS = ("walks", "design", "track ratio (median)", "track ratio, 95 % low", "track ratio, 95 % high",
+                       "track ratio (pooled)", "GPS floor (pooled)", "outage end (median %)", "outage end, 95 % low",
+                       "outage end, 95 % high", "distance error (median %)", "commit", "date")
+
+
+def large_suite_table(paths) -> pd.DataFrame:
+    """The figures ``benchmarks/accuracy_suite.py --save`` wrote, one row per JSON file.
+
+    Raises FileNotFoundError for a missing file, ValueError naming the file and the key if a
+    figure is missing.
+    """
+    import json
+    from pathlib import Path
+
+    rows = []
+    for path in map(Path, paths):
+        rep = json.loads(path.read_text())
+        try:
+            t = rep["targets"]
+            tr, oe = t["track RMSE ratio"], t["outage end error"]
+            rows.append(dict(zip(LARGE_SUITE_COLUMNS, (
+                int(rep["walks"]), rep["design"], tr["median"], tr["median_95_low"], tr["median_95_high"],
+                rep["track_ratio_pooled"], rep["track_ratio_floor_pooled"], oe["median"], oe["median_95_low"],
+                oe["median_95_high"], t["distance error"]["median"], rep["commit"], rep["date_utc"]))))
+        except KeyError as e:
+            raise ValueError(f"{path}: no {e.args[0]} in the benchmark's JSON (expected the output of "
+                             "benchmarks/accuracy_suite.py --save)") from None
+    return pd.DataFrame(rows, columns=list(LARGE_SUITE_COLUMNS))
+
+
 def speed_figures(path) -> SpeedFigures:
     """Read the JSON ``benchmarks/throughput.py --save`` wrote.
 

@@ -314,3 +314,9 @@ def test_accuracy_suite_benchmark_writes_what_the_chapter_reads(tmp_path, capsys
     bad.write_text(json.dumps({"walks": 2}))
     with pytest.raises(ValueError, match=r"bad\.json: no targets"):
         accuracy.large_suite_table([bad])
+
+
+def test_interval_words_place_the_limit():
+    assert accuracy.interval_words(0.5, 0.7, 0.6) == "lies inside the interval"
+    assert accuracy.interval_words(0.4, 0.55, 0.6).startswith("lies above the interval: met")
+    assert accuracy.interval_words(0.62, 0.7, 0.6).startswith("lies below the interval: missed")

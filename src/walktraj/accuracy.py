@@ -700,6 +700,16 @@ def median_interval(values, confidence: float = MEDIAN_CONFIDENCE, seed: int = 0
     return float(ci.low), float(ci.high)
 
 
+def interval_words(low: float, high: float, limit: float) -> str:
+    """Where a target's ``limit`` lies against a median's interval (a lower value is better):
+    "lies inside the interval", "lies above the interval: met beyond the scatter" or "lies below
+    the interval: missed beyond the scatter"."""
+    if low <= limit <= high:
+        return "lies inside the interval"
+    return "lies above the interval: met beyond the scatter" if limit > high else \
+        "lies below the interval: missed beyond the scatter"
+
+
 def targets_table(df: pd.DataFrame) -> pd.DataFrame:
     """Our method against each target: the median and the worst walk, and whether each meets it.
 

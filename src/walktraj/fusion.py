@@ -1119,7 +1119,7 @@ def prepare(walk, gyro_calibration=None, compass_calibration=None, thesis: bool 
     ``thesis=False`` skips what only the thesis' fusion uses (its step detector and its compass:
     ``thesis_steps`` and ``thesis_compass`` are then None), for the EKF or dead reckoning alone.
     """
-    from . import magnetometer, steps as st
+    from . import steps as st
 
     if walk.gyro is None or len(walk.gyro) < 2:
         raise ValueError(f"{walk.source}: the log has no gyroscope stream, so no track can be dead-reckoned")
@@ -1233,8 +1233,6 @@ def ekf_inputs(src: WalkSources, gps_keep=None, compass_rate_hz: float = 1.0) ->
     # start where the first kept GPS fix is, if there is one at the very start, else at (0, 0)
     e0 = n0 = 0.0
     d_ev, dh_ev = np.r_[0.0, np.diff(D)], np.r_[0.0, np.diff(H)]
-    kept = np.isfinite(ge) & ~wh
-    white = gps_white_sd(t_ev[kept], ge[kept], gn[kept], *_dead_reckon_events(d_ev, dh_ev, np.radians(src.h0_deg), kept))
     gap = np.r_[0.0, np.diff(gap_time_at(t_ev, src.t_gyro))]
     gap_len = None
     if gap.any():
@@ -1245,18 +1243,26 @@ def ekf_inputs(src: WalkSources, gps_keep=None, compass_rate_hz: float = 1.0) ->
         i = np.clip(np.searchsorted(a, t_ev, side="left") - 1, 0, len(a) - 1)  # the gap begun last
         gap_len = np.where(gap > 0, np.maximum((b - a)[i], gap), 0.0)
     inp = EKFInputs(t_ev, d_ev, dh_ev, ge, gn, gsd, wh, cr,
-                    float(np.radians(src.h0_deg)), float(np.radians(src.h0_sd_deg)), e0, n0, white,
+                    float(np.radians(src.h0_deg)), float(np.radians(src.h0_sd_deg)), e0, n0, float("nan"),
                     gap if gap.any() else None, gap_len)
-    model = inputs_gps_error_model(inp)
-    return replace(inp, gps_tau_s=model.tau_s) if model is not None else inp
+    kept = _kept_fixes(inp)  # the white part and the model both from one dead reckoning
+    model = gps_error_model(*kept)
+    return replace(inp, gps_white_sd=gps_white_sd(*kept[:5]),
+                   gps_tau_s=model.tau_s if model is not None else float("nan"))
+
+
+def _kept_fixes(inp: EKFInputs):
+    """(t, gps_e, gps_n, dr_e, dr_n, gps_sd) at the kept fixes of the EKF's inputs, with their gyro
+    dead reckoning from the initial heading."""
+    kept = np.isfinite(inp.gps_e) & ~np.asarray(inp.gps_withheld, dtype=bool)
+    dr = _dead_reckon_events(inp.d_m, inp.dh_rad, inp.h0_rad, kept)
+    return inp.t[kept], inp.gps_e[kept], inp.gps_n[kept], *dr, inp.gps_sd[kept]
 
 
 def inputs_gps_error_model(inp: EKFInputs) -> GPSErrorModel | None:
     """:func:`gps_error_model` on the kept fixes of the EKF's inputs, against their gyro dead
     reckoning from the initial heading (None: too few fixes)."""
-    kept = np.isfinite(inp.gps_e) & ~np.asarray(inp.gps_withheld, dtype=bool)
-    dr = _dead_reckon_events(inp.d_m, inp.dh_rad, inp.h0_rad, kept)
-    return gps_error_model(inp.t[kept], inp.gps_e[kept], inp.gps_n[kept], *dr, inp.gps_sd[kept])
+    return gps_error_model(*_kept_fixes(inp))
 
 
 def _dead_reckon_events(d_m, dh_rad, h0_rad, sel):
@@ -1435,11 +1441,10 @@ def gps_tau_source(inp: EKFInputs, noise: EKFNoise | None = None) -> str:
 
 def gps_tau_used(inp: EKFInputs, noise: EKFNoise | None = None) -> float:
     """The GPS error's correlation time (s) :func:`ekf` uses: ``noise.gps_tau_s`` if given, else the
-    walk's measured ``inp.gps_tau_s``, else :data:`GPS_TAU_FALLBACK_S`."""
-    q = noise or EKFNoise()
-    if q.gps_tau_s is not None:
-        return float(q.gps_tau_s)
-    return float(inp.gps_tau_s) if math.isfinite(inp.gps_tau_s) else GPS_TAU_FALLBACK_S
+    walk's measured ``inp.gps_tau_s``, else :data:`GPS_TAU_FALLBACK_S` (:func:`gps_tau_source`)."""
+    source = gps_tau_source(inp, noise)
+    return float(noise.gps_tau_s) if source == "given" else float(inp.gps_tau_s) if source == "measured" \
+        else GPS_TAU_FALLBACK_S
 
 
 # --------------------------------------------------------------------------------------------

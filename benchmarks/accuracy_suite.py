@@ -82,6 +82,10 @@ def main(argv=None) -> int:
     ratio = accuracy.rmse_ratio(df)
     thesis = float(ratio[(ratio.metric == "track RMSE ratio") & (ratio.method == "thesis")].value.median())
     tr = targets.set_index("metric")
+
+    def ours_median(metric):
+        return float(df[(df.metric == metric) & (df.method == "ours")].value.median())
+
     out = {
         "design": design, "walks": args.walks, "duration_s": duration, "outage_s": args.outage, "seed": args.seed,
         "targets": {m: {"limit": float(r["limit"]), "median": float(r["median"]),
@@ -92,6 +96,10 @@ def main(argv=None) -> int:
         "track_ratio_thesis_median": thesis,
         "track_ratio_pooled": accuracy.pooled_ratio(metres["ours"], metres["raw GPS"]),
         "track_ratio_floor_pooled": accuracy.pooled_ratio(metres["GPS floor"], metres["raw GPS"]),
+        # the outage scored with nothing fitted on the fixes from its start on (what a phone knows then)
+        "outage_end_fitted_before_median": ours_median(accuracy.OUTAGE_FITTED_BEFORE[0]),
+        "outage_drift_median": ours_median("outage drift"),
+        "outage_drift_fitted_before_median": ours_median(accuracy.OUTAGE_FITTED_BEFORE[1]),
         "scored_s": elapsed, "commit": commit, "started_utc": started.isoformat(timespec="seconds"),
         "date_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "command": "benchmarks/accuracy_suite.py " + " ".join(argv if argv is not None else sys.argv[1:]),
@@ -102,7 +110,9 @@ def main(argv=None) -> int:
           f"thesis median {thesis:.3f}; target <= {t['limit']:g}: {'met' if t['median_meets_it'] else 'not met'}")
     o = out["targets"]["outage end error"]
     print(f"outage end: median {o['median']:.2f} % (95 % interval {o['median_95_low']:.2f}-{o['median_95_high']:.2f}), "
-          f"target <= {o['limit']:g} %: {'met' if o['median_meets_it'] else 'not met'}")
+          f"target <= {o['limit']:g} %: {'met' if o['median_meets_it'] else 'not met'}; "
+          f"fitted on the fixes before it only {out['outage_end_fitted_before_median']:.2f} %; drift "
+          f"{out['outage_drift_median']:.2f} % ({out['outage_drift_fitted_before_median']:.2f} %)")
     if args.save:
         args.save.parent.mkdir(parents=True, exist_ok=True)
         args.save.write_text(json.dumps(out, indent=1) + "\n")

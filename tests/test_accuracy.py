@@ -183,6 +183,47 @@ def test_outage_drift_leaves_out_the_error_the_fixes_set(tmp_path):
         assert end > 20.0 and 0.0 <= drift < 10.0  # % of the distance walked in the outage
 
 
+def _walk_with_fixes_moved_after(walk, t_s, east_m):
+    """``walk`` with every fix from ``t_s`` on moved ``east_m`` east (the GPS the walk has after)."""
+    from dataclasses import replace
+
+    g = walk.gps
+    moved = g.t >= t_s
+    dlon = np.degrees(east_m / (6371000.0 * np.cos(np.radians(g.lat))))
+    return replace(walk, gps=replace(g, lon=np.where(moved, g.lon + dlon, g.lon)))
+
+
+def test_outage_fitted_before_it_does_not_see_the_fixes_after_its_start(tmp_path):
+    # Fixes after the outage's start moved 30 m: the run that fits only on the fixes before it
+    # ends the outage exactly where it did; the default causal filter, whose walk-level fits
+    # (step length, GPS error model) use the later fixes too, does not.
+    import walktraj
+    from walktraj import fusion
+
+    cfg = S.suite(2, duration_s=100.0, outage_s=40.0)[1]
+    it = S.write_suite(tmp_path, [cfg])[0]
+    w = walktraj.load(it["log"])
+    a, b = it["truth"].gps_outages[0]
+    t_end = w.gps.t[w.gps.t >= b][0]
+    ends = {}
+    for key, walk in (("as logged", w), ("moved", _walk_with_fixes_moved_after(w, a, 30.0))):
+        src = fusion.prepare(walk)
+        before = accuracy._fitted_before(walk, src, a)
+        ends[key] = {m: np.array(tr.at(t_end - 1e-3)) for m, tr in before.items()}
+        ends[key]["default"] = np.array(fusion.run_track(walk, "ekf", sources=src, smooth=False).track.at(t_end - 1e-3))
+    for method in ("ours", "thesis"):
+        assert np.allclose(ends["as logged"][method], ends["moved"][method], atol=1e-6)  # metres
+    assert np.hypot(*(ends["as logged"]["default"] - ends["moved"]["default"])) > 0.01
+
+
+def test_outage_fitted_before_rows_for_both_methods(tmp_path):
+    df = pd.DataFrame(_evaluate(tmp_path).rows)
+    for metric in accuracy.OUTAGE_FITTED_BEFORE:
+        rows = df[df.metric == metric]
+        assert set(rows.method) == {"thesis", "ours"} and set(rows.unit) == {"% of distance in outage"}
+        assert np.isfinite(rows.value).all() and (rows.value >= 0).all()
+
+
 def test_oracle_runs_first_run_is_ours_as_evaluated(tmp_path):
     cfg = S.suite(2, duration_s=60.0, outage_s=20.0)[1]
     it = S.write_suite(tmp_path, [cfg])[0]
@@ -309,6 +350,7 @@ def test_accuracy_suite_benchmark_writes_what_the_chapter_reads(tmp_path, capsys
     assert table.walks.item() == 2 and np.isclose(table["track ratio (median)"].item(),
                                                   last["targets"]["track RMSE ratio"]["median"])
     assert table["track ratio, 95 % low"].item() <= table["track ratio (median)"].item() <= table["track ratio, 95 % high"].item()
+    assert np.isfinite(last["outage_end_fitted_before_median"]) and np.isfinite(last["outage_drift_fitted_before_median"])
     # a file that is not the benchmark's says which and what is missing
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"walks": 2}))

@@ -147,6 +147,26 @@ def _outages(gps_t, truth, te, tn, cum) -> list[_Outage]:
     return out
 
 
+#: The outage scores of a run that fits nothing on the fixes from the outage's start on
+#: (:func:`_fitted_before`): end error and drift, as ``"outage end error"`` and ``"outage drift"``.
+OUTAGE_FITTED_BEFORE = ("outage end error, fits before it", "outage drift, fits before it")
+
+
+def _fitted_before(walk, src, start_s: float) -> dict:
+    """Each method's causal track as a phone would have it at the end of an outage from ``start_s``:
+    every fix from the outage's start on withheld, so neither the walk-level fits (step length,
+    initial heading, the GPS error's white part and correlation time, :func:`walktraj.fusion.withhold_fixes`
+    and :func:`walktraj.fusion.ekf_inputs`) nor the filter see a fix after it."""
+    import math
+
+    from . import fusion
+
+    outs = [(float(start_s), math.inf)]
+    kept = fusion.withhold_fixes(src, outs)
+    return {"thesis": fusion.run_track(walk, "thesis", sources=kept, gps_outages=outs).track,
+            "ours": fusion.run_track(walk, "ekf", sources=kept, gps_outages=outs, smooth=False).track}
+
+
 def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=None, name: str = "",
                        config=None) -> SyntheticResult:
     """Run both methods on one synthetic log and measure them against its truth.
@@ -232,6 +252,9 @@ def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=No
             end, drift = o.score(tr)
             add(method, "outage end error", end, "% of distance in outage")
             add(method, "outage drift", drift, "% of distance in outage")
+        for method, tr in _fitted_before(w, src, o.start_s).items():
+            for metric, v in zip(OUTAGE_FITTED_BEFORE, o.score(tr)):
+                add(method, metric, v, "% of distance in outage")
         k = o.before[-1]
         add("raw GPS", "outage end error", 100.0 * np.hypot(ge[k] - o.xe, gn[k] - o.xn) / o.walked_m,
             "% of distance in outage")

@@ -350,7 +350,7 @@ def test_accuracy_suite_benchmark_writes_what_the_chapter_reads(tmp_path, capsys
     assert table.walks.item() == 2 and np.isclose(table["track ratio (median)"].item(),
                                                   last["targets"]["track RMSE ratio"]["median"])
     assert table["track ratio, 95 % low"].item() <= table["track ratio (median)"].item() <= table["track ratio, 95 % high"].item()
-    assert np.isfinite(last["outage_end_fitted_before_median"]) and np.isfinite(last["outage_drift_fitted_before_median"])
+    assert np.isclose(table["outage end, fits before it (median %)"].item(), last["outage_end_fitted_before_median"])
     # a file that is not the benchmark's says which and what is missing
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"walks": 2}))

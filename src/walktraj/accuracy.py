@@ -583,7 +583,8 @@ class SpeedFigures:
 #: The columns of :func:`large_suite_table`, in order.
 LARGE_SUITE_COLUMNS = ("walks", "design", "track ratio (median)", "track ratio, 95 % low", "track ratio, 95 % high",
                        "track ratio (pooled)", "GPS floor (pooled)", "outage end (median %)", "outage end, 95 % low",
-                       "outage end, 95 % high", "distance error (median %)", "commit", "date")
+                       "outage end, 95 % high", "outage end, fits before it (median %)", "distance error (median %)",
+                       "commit", "date")
 
 
 def large_suite_table(paths) -> pd.DataFrame:
@@ -604,7 +605,8 @@ def large_suite_table(paths) -> pd.DataFrame:
             rows.append(dict(zip(LARGE_SUITE_COLUMNS, (
                 int(rep["walks"]), rep["design"], tr["median"], tr["median_95_low"], tr["median_95_high"],
                 rep["track_ratio_pooled"], rep["track_ratio_floor_pooled"], oe["median"], oe["median_95_low"],
-                oe["median_95_high"], t["distance error"]["median"], rep["commit"], rep["date_utc"]))))
+                oe["median_95_high"], rep["outage_end_fitted_before_median"], t["distance error"]["median"],
+                rep["commit"], rep["date_utc"]))))
         except KeyError as e:
             raise ValueError(f"{path}: no {e.args[0]} in the benchmark's JSON (expected the output of "
                              "benchmarks/accuracy_suite.py --save)") from None

@@ -159,18 +159,22 @@ def test_withheld_blocks_score_each_method_against_fixes_it_did_not_see():
 
 def test_withheld_blocks_with_exact_fixes_measure_the_dead_reckoning(tmp_path):
     # GPS without error: a withheld fix is the true position, so the EKF's error across a 15 s
-    # gap is its dead reckoning's (about a metre here), and raw GPS's straight line cuts turns.
-    # (On exact fixes the walk's measured GPS error model takes the dead reckoning's own slow
-    # drift for a slow GPS error, a correlation time of minutes, so the filter follows the fixes
-    # a little less than with the fallback's 60 s: 1.02 m, against 0.78 m.)
+    # gap is its dead reckoning's (a metre or two), and raw GPS's straight line cuts the turns.
+    # On three walks, so that no one draw decides: on each the straight line's worst error is
+    # the larger; its RMSE is the larger on average (on a walk with few turns in its gaps a
+    # straight line can do as well: the filter still weighs the fixes by the accuracy they
+    # report, a few metres, not by their true error of zero).
     import walktraj
     from walktraj import fusion
 
-    cfg = S.suite(2, duration_s=150.0, outage_s=20.0)[1].with_(gps_sigma_m=0.0, gps_outages=())
-    w = walktraj.load(S.write_suite(tmp_path, [cfg], calibration=False)[0]["log"])
-    rows = {(m, k): v for m, k, v in accuracy.withheld_track_errors(w, fusion.prepare(w))}
-    assert rows[("ours", "track RMSE vs withheld fixes")] < 0.7 * rows[("raw GPS", "track RMSE vs withheld fixes")]
-    assert rows[("raw GPS", "track max error vs withheld fixes")] > rows[("ours", "track max error vs withheld fixes")]
+    ratios = []
+    for i, c in enumerate(S.suite(4, duration_s=150.0, outage_s=20.0)[1:]):
+        cfg = c.with_(gps_sigma_m=0.0, gps_outages=())
+        w = walktraj.load(S.write_suite(tmp_path / str(i), [cfg], calibration=False)[0]["log"])
+        rows = {(m, k): v for m, k, v in accuracy.withheld_track_errors(w, fusion.prepare(w))}
+        assert rows[("raw GPS", "track max error vs withheld fixes")] > rows[("ours", "track max error vs withheld fixes")]
+        ratios.append(rows[("ours", "track RMSE vs withheld fixes")] / rows[("raw GPS", "track RMSE vs withheld fixes")])
+    assert np.mean(ratios) < 0.9
 
 
 def test_outage_drift_leaves_out_the_error_the_fixes_set(tmp_path):

@@ -735,6 +735,47 @@ def test_ekf_inputs_measure_the_gps_error_model_on_the_kept_fixes(tmp_path):
     assert np.isnan(fusion.ekf_inputs(src, gps_keep=few).gps_tau_s)
 
 
+def _walk_inputs(tmp_path, seed_walk=0):
+    import walktraj
+    from walktraj import simulate as S
+
+    it = S.write_suite(tmp_path, [S.suite(2, duration_s=150.0, outage_s=20.0)[seed_walk]])[0]
+    w = walktraj.load(it["log"])
+    return fusion.ekf_inputs(fusion.prepare(w, walktraj.load(it["gyro_calibration"]), thesis=False))
+
+
+def test_residual_gyro_bias_recovers_a_bias_added_to_the_gyro(tmp_path):
+    # 0.01 rad/s more in every heading change (the calibration missed it): the fit finds that
+    # much more bias, to within 5e-4 rad/s, than on the walk as logged
+    inp = _walk_inputs(tmp_path)
+    extra = 0.01
+    biased = replace(inp, dh_rad=inp.dh_rad + extra * fusion._gyro_dt(inp))
+    assert abs(fusion.residual_gyro_bias(biased) - fusion.residual_gyro_bias(inp) - extra) < 5e-4
+
+
+def test_gps_error_model_of_a_walk_ignores_a_bias_the_calibration_missed(tmp_path):
+    # The same walk with 0.01 rad/s of uncalibrated gyro bias (its dead reckoning turns by ~80
+    # degrees over 150 s): the kept fixes' dead reckoning has it removed, so the white part and
+    # the correlation time stay near the walk's own; without the removal the dead reckoning is
+    # tens of metres off and the white part carries its turning.
+    inp = _walk_inputs(tmp_path)
+    biased = replace(inp, dh_rad=inp.dh_rad + 0.01 * fusion._gyro_dt(inp))
+    a, b = fusion._kept_fixes(inp), fusion._kept_fixes(biased)
+    assert np.allclose(a[3], b[3], atol=0.5) and np.allclose(a[4], b[4], atol=0.5)  # metres
+    assert abs(fusion.gps_white_sd(*b[:5]) - fusion.gps_white_sd(*a[:5])) < 0.05
+    ma, mb = fusion.gps_error_model(*a), fusion.gps_error_model(*b)
+    assert abs(np.log(mb.tau_s / ma.tau_s)) < np.log(1.1)
+    kept = np.isfinite(biased.gps_e) & ~biased.gps_withheld
+    raw = fusion._dead_reckon_events(biased.d_m, biased.dh_rad, biased.h0_rad, kept)
+    assert np.hypot(raw[0] - b[3], raw[1] - b[4]).max() > 20.0  # metres: what was removed
+    assert fusion.gps_white_sd(*b[:3], *raw) > fusion.gps_white_sd(*b[:5])
+
+
+def test_residual_gyro_bias_needs_three_fixes():
+    inp = _fixes_only_inputs(np.full(2, 3.0))
+    assert fusion.residual_gyro_bias(inp) == 0.0
+
+
 def test_cli_track_reports_the_gps_correlation_time_and_where_it_came_from(capsys):
     import json
 

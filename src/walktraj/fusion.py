@@ -1181,8 +1181,8 @@ def ekf_inputs(src: WalkSources, gps_keep=None, compass_rate_hz: float = 1.0) ->
     The GPS error's correlation time comes from :func:`gps_error_model` on the kept fixes. Its
     white part stays the one the fix-to-fix jumps give (:func:`gps_white_sd`), not the model's:
     in the filter it also stands for the dead reckoning's own error from one fix to the next,
-    which it models nowhere else (measured, the model's white part, near zero on the thesis
-    walk, moved chapter 5's predicted-fix score on it from 4.8 to 5.3 m)."""
+    which it models nowhere else. Both come from one dead reckoning of the kept fixes with the
+    gyro's residual bias removed (:func:`residual_gyro_bias`), as the filter removes it."""
     ts = src.steps.times_s if src.steps is not None else np.zeros(0)
     t0, t1 = float(src.t_gyro[0]), float(src.t_gyro[-1])
     comp = src.compass
@@ -1253,10 +1253,77 @@ def ekf_inputs(src: WalkSources, gps_keep=None, compass_rate_hz: float = 1.0) ->
 
 def _kept_fixes(inp: EKFInputs):
     """(t, gps_e, gps_n, dr_e, dr_n, gps_sd) at the kept fixes of the EKF's inputs, with their gyro
-    dead reckoning from the initial heading."""
+    dead reckoning from the initial heading, the gyro's residual bias removed
+    (:func:`residual_gyro_bias`)."""
     kept = np.isfinite(inp.gps_e) & ~np.asarray(inp.gps_withheld, dtype=bool)
-    dr = _dead_reckon_events(inp.d_m, inp.dh_rad, inp.h0_rad, kept)
+    bias = residual_gyro_bias(inp, kept)
+    dr = _dead_reckon_events(inp.d_m, inp.dh_rad - bias * _gyro_dt(inp), inp.h0_rad, kept)
     return inp.t[kept], inp.gps_e[kept], inp.gps_n[kept], *dr, inp.gps_sd[kept]
+
+
+def _gyro_dt(inp: EKFInputs) -> np.ndarray:
+    """Time (s) the gyro integrated from the previous event to each (gaps in the log left out)."""
+    dt = np.r_[0.0, np.diff(inp.t)]
+    return dt - inp.gap_s if inp.gap_s is not None else dt
+
+
+#: :func:`residual_gyro_bias` searches this far either side of zero (rad/s: 3 deg/s, more than a
+#: phone gyro's bias left after any calibration) ...
+RESIDUAL_BIAS_MAX_RAD_S = 0.05
+#: ... on a grid this fine (rad/s), then refines the best point.
+RESIDUAL_BIAS_GRID_RAD_S = 5e-4
+
+
+def residual_gyro_bias(inp: EKFInputs, kept=None) -> float:
+    """The gyro bias (rad/s) left in the EKF's heading changes that best fits the dead reckoning to
+    the fixes.
+
+    The EKF learns this bias as a state; a fit of the whole walk's dead reckoning to its fixes
+    must remove it as well, or a bias the calibration log missed bends the dead-reckoned track
+    away from the fixes, and the difference, which :func:`gps_error_model` takes for the GPS error,
+    is the gyro's. (On the thesis walk set 1's bias leaves 0.5 deg/s: the uncorrected dead
+    reckoning turns by 220 degrees over the walk.) For each candidate bias the dead reckoning is
+    fitted to the fixes by one offset, scale and rotation (linear least squares, positions as
+    complex numbers); the bias is the one with the smallest residual, on a grid of
+    :data:`RESIDUAL_BIAS_GRID_RAD_S` within :data:`RESIDUAL_BIAS_MAX_RAD_S`, refined by
+    :func:`scipy.optimize.minimize_scalar` around the best grid point.
+
+    Parameters
+    ----------
+    inp : EKFInputs
+    kept : ndarray of bool, optional
+        The events whose fixes to fit (default: every kept fix).
+
+    Returns
+    -------
+    float
+        rad/s, clockwise positive like ``inp.dh_rad``; 0.0 with fewer than three fixes.
+    """
+    from scipy.optimize import minimize_scalar
+
+    if kept is None:
+        kept = np.isfinite(inp.gps_e) & ~np.asarray(inp.gps_withheld, dtype=bool)
+    if int(np.sum(kept)) < 3:
+        return 0.0
+    h = inp.h0_rad + np.cumsum(inp.dh_rad)
+    step = inp.d_m * 1j * np.exp(-1j * (h - 0.5 * inp.dh_rad))  # east + i north of each event's move
+    tg = np.cumsum(_gyro_dt(inp))
+    tgm = tg - 0.5 * _gyro_dt(inp)  # a bias b turns the move at its middle by -b tgm
+    z = inp.gps_e[kept] + 1j * inp.gps_n[kept]
+    z = z - z.mean()
+
+    def cost(b):
+        d = np.cumsum(step * np.exp(1j * b * tgm))[kept]
+        d = d - d.mean()
+        dd = float(np.vdot(d, d).real)
+        # residual of z ~ offset + c d (complex c: scale and rotation), both centred
+        return float(np.vdot(z, z).real) - (abs(np.vdot(d, z)) ** 2 / dd if dd > 0 else 0.0)
+
+    grid = np.arange(-RESIDUAL_BIAS_MAX_RAD_S, RESIDUAL_BIAS_MAX_RAD_S + 1e-12, RESIDUAL_BIAS_GRID_RAD_S)
+    b0 = float(grid[int(np.argmin([cost(b) for b in grid]))])
+    r = minimize_scalar(cost, bounds=(b0 - RESIDUAL_BIAS_GRID_RAD_S, b0 + RESIDUAL_BIAS_GRID_RAD_S), method="bounded",
+                        options={"xatol": 1e-6})
+    return float(r.x) if r.fun <= cost(b0) else b0
 
 
 def inputs_gps_error_model(inp: EKFInputs) -> GPSErrorModel | None:
@@ -1376,7 +1443,9 @@ def gps_error_model(t_s, gps_e, gps_n, dr_e, dr_n, gps_sd, floor_m: float | None
 
     The fix-minus-dead-reckoning difference, once the dead reckoning is fitted to the fixes by one
     offset, scale and rotation (least squares: its start, step scale and initial heading, which the
-    EKF learns as well), is the GPS error plus what the dead reckoning still gets wrong. It is
+    EKF learns as well; :func:`ekf_inputs` passes a dead reckoning with the gyro's residual bias,
+    the EKF's fourth state, already removed by :func:`residual_gyro_bias`), is the GPS error plus
+    what the dead reckoning still gets wrong. It is
     modelled as the EKF models the GPS error: a first-order Gauss-Markov part plus a white part,
     each axis alike, together as large as the walk's median reported accuracy says. The
     correlation time and the white part's share are those that make the differences most likely

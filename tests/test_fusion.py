@@ -771,9 +771,19 @@ def test_gps_error_model_of_a_walk_ignores_a_bias_the_calibration_missed(tmp_pat
     assert fusion.gps_white_sd(*b[:3], *raw) > fusion.gps_white_sd(*b[:5])
 
 
-def test_residual_gyro_bias_needs_three_fixes():
-    inp = _fixes_only_inputs(np.full(2, 3.0))
-    assert fusion.residual_gyro_bias(inp) == 0.0
+def test_residual_gyro_bias_needs_as_many_fixes_as_the_gps_error_model():
+    # a walker turning at 0.02 rad/s (clockwise) whose gyro reads nothing: the fit finds that
+    # turn as a bias of -0.02 rad/s once there are enough fixes, and assumes none below
+    n = fusion.GPS_MODEL_MIN_FIXES
+    t = np.arange(n, dtype=float)
+    h = 0.02 * t
+    e, nn = np.cumsum(1.4 * np.sin(h)), np.cumsum(1.4 * np.cos(h))
+    inp = fusion.EKFInputs(t=t, d_m=np.r_[0.0, np.full(n - 1, 1.4)], dh_rad=np.zeros(n), gps_e=e, gps_n=nn,
+                           gps_sd=np.full(n, 3.0), gps_withheld=np.zeros(n, bool), compass_rad=np.full(n, np.nan),
+                           h0_rad=0.0, h0_sd_rad=0.1)
+    assert abs(fusion.residual_gyro_bias(inp) + 0.02) < 1e-3
+    few = replace(inp, gps_withheld=np.r_[np.zeros(n - 1, bool), True])
+    assert fusion.residual_gyro_bias(few) == 0.0
 
 
 def test_cli_track_reports_the_gps_correlation_time_and_where_it_came_from(capsys):

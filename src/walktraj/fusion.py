@@ -1297,13 +1297,14 @@ def residual_gyro_bias(inp: EKFInputs, kept=None) -> float:
     Returns
     -------
     float
-        rad/s, clockwise positive like ``inp.dh_rad``; 0.0 with fewer than three fixes.
+        rad/s, clockwise positive like ``inp.dh_rad``; 0.0 with fewer than
+        :data:`GPS_MODEL_MIN_FIXES` fixes (too few to measure the model it serves).
     """
     from scipy.optimize import minimize_scalar
 
     if kept is None:
         kept = np.isfinite(inp.gps_e) & ~np.asarray(inp.gps_withheld, dtype=bool)
-    if int(np.sum(kept)) < 3:
+    if int(np.sum(kept)) < GPS_MODEL_MIN_FIXES:
         return 0.0
     h = inp.h0_rad + np.cumsum(inp.dh_rad)
     step = inp.d_m * 1j * np.exp(-1j * (h - 0.5 * inp.dh_rad))  # east + i north of each event's move

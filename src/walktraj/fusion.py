@@ -1255,10 +1255,15 @@ def _kept_fixes(inp: EKFInputs):
     """(t, gps_e, gps_n, dr_e, dr_n, gps_sd) at the kept fixes of the EKF's inputs, with their gyro
     dead reckoning from the initial heading, the gyro's residual bias removed
     (:func:`residual_gyro_bias`)."""
-    kept = np.isfinite(inp.gps_e) & ~np.asarray(inp.gps_withheld, dtype=bool)
+    kept = _kept_mask(inp)
     bias = residual_gyro_bias(inp, kept)
     dr = _dead_reckon_events(inp.d_m, inp.dh_rad - bias * _gyro_dt(inp), inp.h0_rad, kept)
     return inp.t[kept], inp.gps_e[kept], inp.gps_n[kept], *dr, inp.gps_sd[kept]
+
+
+def _kept_mask(inp: EKFInputs) -> np.ndarray:
+    """The events of the EKF's inputs that hold a fix the filter may use (not withheld)."""
+    return np.isfinite(inp.gps_e) & ~np.asarray(inp.gps_withheld, dtype=bool)
 
 
 def _gyro_dt(inp: EKFInputs) -> np.ndarray:
@@ -1282,7 +1287,7 @@ def residual_gyro_bias(inp: EKFInputs, kept=None) -> float:
     must remove it as well, or a bias the calibration log missed bends the dead-reckoned track
     away from the fixes, and the difference, which :func:`gps_error_model` takes for the GPS error,
     is the gyro's. (On the thesis walk set 1's bias leaves 0.5 deg/s: the uncorrected dead
-    reckoning turns by 220 degrees over the walk.) For each candidate bias the dead reckoning is
+    reckoning turns by 222 degrees over the walk.) For each candidate bias the dead reckoning is
     fitted to the fixes by one offset, scale and rotation (linear least squares, positions as
     complex numbers); the bias is the one with the smallest residual, on a grid of
     :data:`RESIDUAL_BIAS_GRID_RAD_S` within :data:`RESIDUAL_BIAS_MAX_RAD_S`, refined by
@@ -1303,13 +1308,13 @@ def residual_gyro_bias(inp: EKFInputs, kept=None) -> float:
     from scipy.optimize import minimize_scalar
 
     if kept is None:
-        kept = np.isfinite(inp.gps_e) & ~np.asarray(inp.gps_withheld, dtype=bool)
+        kept = _kept_mask(inp)
     if int(np.sum(kept)) < GPS_MODEL_MIN_FIXES:
         return 0.0
     h = inp.h0_rad + np.cumsum(inp.dh_rad)
     step = inp.d_m * 1j * np.exp(-1j * (h - 0.5 * inp.dh_rad))  # east + i north of each event's move
-    tg = np.cumsum(_gyro_dt(inp))
-    tgm = tg - 0.5 * _gyro_dt(inp)  # a bias b turns the move at its middle by -b tgm
+    dtg = _gyro_dt(inp)
+    tgm = np.cumsum(dtg) - 0.5 * dtg  # a bias b turns the move at its middle by -b tgm
     z = inp.gps_e[kept] + 1j * inp.gps_n[kept]
     z = z - z.mean()
 
@@ -1321,15 +1326,18 @@ def residual_gyro_bias(inp: EKFInputs, kept=None) -> float:
         return float(np.vdot(z, z).real) - (abs(np.vdot(d, z)) ** 2 / dd if dd > 0 else 0.0)
 
     grid = np.arange(-RESIDUAL_BIAS_MAX_RAD_S, RESIDUAL_BIAS_MAX_RAD_S + 1e-12, RESIDUAL_BIAS_GRID_RAD_S)
-    b0 = float(grid[int(np.argmin([cost(b) for b in grid]))])
+    costs = [cost(b) for b in grid]
+    i = int(np.argmin(costs))
+    b0 = float(grid[i])
     r = minimize_scalar(cost, bounds=(b0 - RESIDUAL_BIAS_GRID_RAD_S, b0 + RESIDUAL_BIAS_GRID_RAD_S), method="bounded",
                         options={"xatol": 1e-6})
-    return float(r.x) if r.fun <= cost(b0) else b0
+    return float(r.x) if r.fun <= costs[i] else b0
 
 
 def inputs_gps_error_model(inp: EKFInputs) -> GPSErrorModel | None:
     """:func:`gps_error_model` on the kept fixes of the EKF's inputs, against their gyro dead
-    reckoning from the initial heading (None: too few fixes)."""
+    reckoning from the initial heading with the residual bias removed (:func:`_kept_fixes`;
+    None: too few fixes)."""
     return gps_error_model(*_kept_fixes(inp))
 
 

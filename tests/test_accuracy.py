@@ -242,6 +242,53 @@ def test_oracle_runs_first_run_is_ours_as_evaluated(tmp_path):
     assert np.isclose(oracle[(oracle.variant == "ours") & (oracle.metric == "outage drift")].value.item(), drift)
 
 
+def _truth_line(n=200):
+    """A straight walk east at 1.3 m/s, sampled at 10 Hz: (truth, east, north)."""
+    from types import SimpleNamespace
+
+    t = np.arange(n) / 10.0
+    return SimpleNamespace(t=t), 1.3 * t, np.zeros(n)
+
+
+def test_track_error_parts_of_a_shifted_truth_are_all_offset():
+    from walktraj.track import Track
+
+    truth, te, tn = _truth_line()
+    off, shape = accuracy.track_error_parts(Track(truth.t, te + 3.0, tn - 4.0, "shifted"), truth, te, tn)
+    assert np.isclose(off, 5.0, atol=1e-9) and shape < 1e-9
+
+
+def test_track_error_parts_of_a_zero_mean_wiggle_are_all_shape():
+    from walktraj.track import Track
+
+    truth, te, tn = _truth_line()
+    wiggle = 2.0 * np.sin(2 * np.pi * 4 * np.arange(len(te)) / len(te))  # four whole cycles: mean 0
+    off, shape = accuracy.track_error_parts(Track(truth.t, te, tn + wiggle, "wiggle"), truth, te, tn)
+    assert off < 1e-9 and np.isclose(shape, 2.0 / np.sqrt(2), rtol=1e-9)  # a sine's RMS: amplitude / sqrt 2
+
+
+def test_track_error_parts_squared_add_up_to_the_rmse_squared():
+    from walktraj.track import Track
+
+    truth, te, tn = _truth_line()
+    rng = np.random.default_rng(7)
+    tr = Track(truth.t, te + 1.0 + rng.normal(0, 2, len(te)), tn - 0.5 + rng.normal(0, 1, len(te)), "noisy")
+    off, shape = accuracy.track_error_parts(tr, truth, te, tn)
+    assert off > 0.5 and shape > 1.0
+    assert np.isclose(off ** 2 + shape ** 2, accuracy._track_rmse(tr, truth, te, tn) ** 2, rtol=1e-12)
+
+
+def test_oracle_track_parts_make_up_each_runs_ratio(tmp_path):
+    cfg = S.suite(2, duration_s=60.0, outage_s=20.0)[1]
+    it = S.write_suite(tmp_path, [cfg])[0]
+    o = pd.DataFrame(accuracy.oracle_runs(it["log"], it["truth"], it["gyro_calibration"], it["compass_calibration"]))
+    wide = o[o.unit == "x raw GPS"].pivot(index="variant", columns="metric", values="value")
+    assert list(wide.columns) == sorted(("track RMSE ratio",) + accuracy.TRACK_PARTS)
+    parts = np.hypot(wide[accuracy.TRACK_PARTS[0]], wide[accuracy.TRACK_PARTS[1]])
+    assert np.allclose(parts, wide["track RMSE ratio"], rtol=1e-9)
+    assert (wide[accuracy.TRACK_PARTS[1]] > 0).all()
+
+
 def test_oracle_trusting_the_true_inputs_drifts_less_than_ours(tmp_path):
     # a 60 s outage, where the dead reckoning's drift dominates (over 20 s one walk's need not show it)
     cfg = S.suite(2, duration_s=120.0, outage_s=60.0)[1]

@@ -300,6 +300,38 @@ def _track_rmse(tr, truth, te, tn) -> float:
     return float(np.sqrt(np.mean(err2)))
 
 
+def track_error_parts(tr, truth, te, tn) -> tuple[float, float]:
+    """A track's error against the truth split in two (m): its offset and its shape.
+
+    The offset is the length of the mean error vector over the track's samples: where the whole
+    track lies, which only the fixes can tell (the part :func:`gps_offset_floor` bounds). The shape
+    is the RMS of what is left, the errors about that mean: how the track bends away from the
+    walk, which the dead reckoning decides. ``offset**2 + shape**2`` is the track's RMSE squared.
+
+    Parameters
+    ----------
+    tr : walktraj.track.Track
+        The track (m, on its plane).
+    truth : walktraj.simulate.Truth
+    te, tn : ndarray, shape (n,)
+        The truth's east and north (m) at ``truth.t``, on the track's plane.
+
+    Returns
+    -------
+    tuple of float
+        (offset, shape), m.
+    """
+    de = tr.east_m - np.interp(tr.t, truth.t, te)
+    dn = tr.north_m - np.interp(tr.t, truth.t, tn)
+    me, mn = float(np.mean(de)), float(np.mean(dn))
+    return float(np.hypot(me, mn)), float(np.sqrt(np.mean((de - me) ** 2 + (dn - mn) ** 2)))
+
+
+#: The rows :func:`oracle_runs` adds for each run's track beside its RMSE ratio: its
+#: :func:`track_error_parts`, each over the raw GPS RMSE.
+TRACK_PARTS = ("track offset ratio", "track shape ratio")
+
+
 def _raw_gps_rmse(w, plane, truth, te, tn) -> float:
     """RMS distance (m) of a walk's GPS fixes from the truth, on ``plane``."""
     ge, gn = plane.to_enu(w.gps.lat, w.gps.lon)
@@ -355,7 +387,8 @@ def oracle_runs(log, truth, gyro_calibration=None, compass_calibration=None, nam
     -------
     list of dict
         Rows (walk, variant, metric, value, unit): "track RMSE ratio" (the smoothed track's RMSE
-        over the raw GPS RMSE, x raw GPS), "outage end error" and "outage drift" (the forward
+        over the raw GPS RMSE, x raw GPS), its two parts :data:`TRACK_PARTS` (its
+        :func:`track_error_parts` over the same RMSE), "outage end error" and "outage drift" (the forward
         filter, % of the distance walked in the outage; see :class:`_Outage`).
     """
     from dataclasses import replace
@@ -405,8 +438,10 @@ def oracle_runs(log, truth, gyro_calibration=None, compass_calibration=None, nam
             inp = replace(inp, gps_sd=sd, gps_white_sd=1e-3)  # (a white part of zero: 1 mm)
             noise = replace(trusted, gps_tau_s=config.gps_tau_s, gps_floor_m=1e-3)
         tr = fusion.ekf(inp, noise, smooth=True).track()
-        rows.append({"walk": name, "variant": variant, "metric": "track RMSE ratio",
-                     "value": _track_rmse(tr, truth, te, tn) / gps_rmse, "unit": "x raw GPS"})
+        for metric, v in zip(("track RMSE ratio",) + TRACK_PARTS,
+                             (_track_rmse(tr, truth, te, tn),) + track_error_parts(tr, truth, te, tn)):
+            rows.append({"walk": name, "variant": variant, "metric": metric, "value": v / gps_rmse,
+                         "unit": "x raw GPS"})
         causal = fusion.ekf(inp, noise, smooth=False).track()
         for o in outages:
             for metric, v in zip(("outage end error", "outage drift"), o.score(causal)):

@@ -289,6 +289,42 @@ def test_oracle_track_parts_make_up_each_runs_ratio(tmp_path):
     assert (wide[accuracy.TRACK_PARTS[1]] > 0).all()
 
 
+def test_noise_sensitivity_at_factor_one_is_ours_as_evaluated(tmp_path):
+    cfg = S.suite(2, duration_s=60.0, outage_s=20.0)[1]
+    it = S.write_suite(tmp_path, [cfg])[0]
+    ev = pd.DataFrame(accuracy.evaluate_synthetic(it["log"], it["truth"], it["gyro_calibration"],
+                                                  it["compass_calibration"], cfg.name).rows)
+    ratio = accuracy.rmse_ratio(ev)
+    want = ratio[ratio.method == "ours"].value.item()
+    drift = ev[(ev.method == "ours") & (ev.metric == "outage drift")].value.item()
+    ns = accuracy.noise_sensitivity([it], [0.5, 1.0, 2.0])
+    assert set(ns.group) == set(accuracy.NOISE_GROUPS) and len(ns) == 3 * len(accuracy.NOISE_GROUPS)
+    one = ns[ns.factor == 1.0]
+    assert np.allclose(one["track RMSE ratio"], want, rtol=1e-9) and np.allclose(one["outage drift"], drift)
+    every = ns[ns.group == "all of them"].set_index("factor")["track RMSE ratio"]
+    assert abs(every[0.5] - every[1.0]) > 1e-4 and abs(every[2.0] - every[1.0]) > 1e-4  # the factor is applied
+
+
+def test_noise_sensitivity_names_a_misspelt_noise_term():
+    with pytest.raises(AttributeError, match="heading_rw"):
+        accuracy.noise_sensitivity([], [1.0], {"typo": ("heading_rw",)})
+
+
+def test_outage_noise_sensitivity_at_factor_one_is_the_outage_evaluation(tmp_path):
+    from walktraj import fusion, load
+
+    cfg = S.suite(2, duration_s=150.0, outage_s=30.0)[1]
+    it = S.write_suite(tmp_path, [cfg])[0]
+    src = fusion.prepare(load(it["log"]), load(it["gyro_calibration"]), load(it["compass_calibration"]))
+    ev = fusion.outage_evaluation(src, durations=(30.0,), thesis_configs=())
+    want = ev[ev.method == "EKF"].error_m
+    assert len(want) >= 2
+    ns = accuracy.outage_noise_sensitivity(src, [0.5, 1.0], {"steps": accuracy.NOISE_GROUPS["steps"]}, duration_s=30.0)
+    got = ns.set_index("factor")
+    assert got.loc[1.0, "outages"] == len(want) and np.isclose(got.loc[1.0, "outage end error"], want.median())
+    assert got.loc[0.5, "outage end error"] != got.loc[1.0, "outage end error"]
+
+
 def test_oracle_trusting_the_true_inputs_drifts_less_than_ours(tmp_path):
     # a 60 s outage, where the dead reckoning's drift dominates (over 20 s one walk's need not show it)
     cfg = S.suite(2, duration_s=120.0, outage_s=60.0)[1]

@@ -908,6 +908,118 @@ def tau_sensitivity(suite, taus_s) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+#: The EKF's dead-reckoning noise terms (:class:`walktraj.fusion.EKFNoise`) in the groups
+#: :func:`noise_sensitivity` scales together: what the heading rests on, the gyro's bias, and the
+#: steps; and all of them at once.
+NOISE_GROUPS = {
+    "heading (gyro turns, compass)": ("heading_rw_deg_sqrt_s", "turn_scale_frac", "compass_deg", "compass_offset_deg",
+                                      "compass_offset_rw_deg_sqrt_s"),
+    "gyro bias": ("bias_rw_rad_s_sqrt_s", "init_bias_rad_s"),
+    "steps": ("step_frac", "scale_rw_per_sqrt_s", "init_scale", "pos_rw_m_sqrt_s"),
+    "all of them": DR_NOISE_FIELDS,
+}
+
+
+def noise_sensitivity(suite, factors, groups=None) -> pd.DataFrame:
+    """Our EKF on each walk again with a group of its dead-reckoning noise terms multiplied by a
+    factor, everything else unchanged: whether the hand-picked noise model decides the scores.
+
+    Parameters
+    ----------
+    suite : list of dict
+        What :func:`walktraj.simulate.write_suite` returns.
+    factors : sequence of float
+        Factors to multiply each group's standard deviations by (1: the default model).
+    groups : dict of str to tuple of str, optional
+        Group name to :class:`walktraj.fusion.EKFNoise` fields; default :data:`NOISE_GROUPS`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns walk, group, factor, track RMSE (m, the smoothed track), raw GPS RMSE (m),
+        track RMSE ratio (x raw GPS), outage end error and outage drift (% of the distance walked
+        in the outage, the forward filter, median over the walk's outages; see :class:`_Outage`).
+    """
+    from dataclasses import replace
+
+    from . import fusion, load
+
+    groups = NOISE_GROUPS if groups is None else groups
+    d = fusion.EKFNoise()
+    for fields in groups.values():
+        for f in fields:
+            getattr(d, f)  # a misspelt field fails here, not as a silent no-op
+    rows = []
+    for it in suite:
+        w, truth = load(it["log"]), it["truth"]
+        src = fusion.prepare(w, load(it["gyro_calibration"]), load(it["compass_calibration"]))
+        te, tn = src.plane.to_enu(truth.lat, truth.lon)
+        cum = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(te), np.diff(tn)))])
+        raw = _raw_gps_rmse(w, src.plane, truth, te, tn)
+        outages = _outages(w.gps.t, truth, te, tn, cum)
+        inp = fusion.ekf_inputs(src)
+        default = None  # factor 1 is the same run in every group
+        for name, fields in groups.items():
+            for k in factors:
+                if float(k) == 1.0 and default is not None:
+                    rows.append({**default, "group": name})
+                    continue
+                q = replace(d, **{f: getattr(d, f) * float(k) for f in fields})
+                rmse = _track_rmse(fusion.ekf(inp, q, smooth=True).track(), truth, te, tn)
+                causal = fusion.ekf(inp, q).track()
+                scores = [o.score(causal) for o in outages] or [(np.nan, np.nan)]
+                rows.append({"walk": it["config"].name, "group": name, "factor": float(k), "track RMSE": rmse,
+                             "raw GPS RMSE": raw, "track RMSE ratio": rmse / raw,
+                             "outage end error": float(np.median([a for a, _ in scores])),
+                             "outage drift": float(np.median([b for _, b in scores]))})
+                if float(k) == 1.0:
+                    default = rows[-1]
+    return pd.DataFrame(rows)
+
+
+def outage_noise_sensitivity(src, factors, groups=None, duration_s: float = REAL_OUTAGE_S) -> pd.DataFrame:
+    """:func:`noise_sensitivity` on a real walk: our EKF's error at the end of GPS outages made by
+    withholding fixes (:func:`walktraj.fusion.outage_evaluation`), with each group of its
+    dead-reckoning noise terms multiplied by each factor.
+
+    Parameters
+    ----------
+    src : walktraj.fusion.WalkSources
+        The walk (:func:`walktraj.fusion.prepare`), with good GPS.
+    factors : sequence of float
+    groups : dict of str to tuple of str, optional
+        Default :data:`NOISE_GROUPS`.
+    duration_s : float
+        Length (s) of each outage.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns group, factor, outages (how many), outage end error (m: the median over the
+        outages of the distance from the withheld fix at the outage's end).
+    """
+    from dataclasses import replace
+
+    from . import fusion
+
+    groups = NOISE_GROUPS if groups is None else groups
+    d = fusion.EKFNoise()
+    rows, default = [], None  # factor 1 is the same run in every group
+    for name, fields in groups.items():
+        for k in factors:
+            if float(k) == 1.0 and default is not None:
+                rows.append({**default, "group": name})
+                continue
+            q = replace(d, **{f: getattr(d, f) * float(k) for f in fields})
+            df = fusion.outage_evaluation(src, durations=(float(duration_s),), thesis_configs=(), noise=q)
+            err = df[df.method == "EKF"].error_m
+            rows.append({"group": name, "factor": float(k), "outages": int(len(err)),
+                         "outage end error": float(err.median()) if len(err) else float("nan")})
+            if float(k) == 1.0:
+                default = rows[-1]
+    return pd.DataFrame(rows)
+
+
 def heading_vs_pitch(config, pitches_deg, folder) -> pd.DataFrame:
     """Compass heading error against how far the hand tilts the phone's top up.
 

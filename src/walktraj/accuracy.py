@@ -920,6 +920,26 @@ NOISE_GROUPS = {
 }
 
 
+def _noise_settings(groups, factors) -> list[tuple[str, float, object]]:
+    """(group, factor, noise) of each run of the noise sensitivity studies: the default
+    :class:`walktraj.fusion.EKFNoise` with the group's terms times the factor. Factor 1 is the
+    same run in every group: its noise is None after the first (reuse that run's result)."""
+    from dataclasses import replace
+
+    from . import fusion
+
+    d = fusion.EKFNoise()
+    out, have_default = [], False
+    for name, fields in groups.items():
+        for f in fields:
+            getattr(d, f)  # a misspelt field fails here, not as a silent no-op
+        for k in map(float, factors):
+            out.append((name, k, None if k == 1.0 and have_default else
+                        replace(d, **{f: getattr(d, f) * k for f in fields})))
+            have_default = have_default or k == 1.0
+    return out
+
+
 def noise_sensitivity(suite, factors, groups=None) -> pd.DataFrame:
     """Our EKF on each walk again with a group of its dead-reckoning noise terms multiplied by a
     factor, everything else unchanged: whether the hand-picked noise model decides the scores.
@@ -940,15 +960,9 @@ def noise_sensitivity(suite, factors, groups=None) -> pd.DataFrame:
         track RMSE ratio (x raw GPS), outage end error and outage drift (% of the distance walked
         in the outage, the forward filter, median over the walk's outages; see :class:`_Outage`).
     """
-    from dataclasses import replace
-
     from . import fusion, load
 
-    groups = NOISE_GROUPS if groups is None else groups
-    d = fusion.EKFNoise()
-    for fields in groups.values():
-        for f in fields:
-            getattr(d, f)  # a misspelt field fails here, not as a silent no-op
+    settings = _noise_settings(NOISE_GROUPS if groups is None else groups, factors)
     rows = []
     for it in suite:
         w, truth = load(it["log"]), it["truth"]
@@ -958,22 +972,19 @@ def noise_sensitivity(suite, factors, groups=None) -> pd.DataFrame:
         raw = _raw_gps_rmse(w, src.plane, truth, te, tn)
         outages = _outages(w.gps.t, truth, te, tn, cum)
         inp = fusion.ekf_inputs(src)
-        default = None  # factor 1 is the same run in every group
-        for name, fields in groups.items():
-            for k in factors:
-                if float(k) == 1.0 and default is not None:
-                    rows.append({**default, "group": name})
-                    continue
-                q = replace(d, **{f: getattr(d, f) * float(k) for f in fields})
-                rmse = _track_rmse(fusion.ekf(inp, q, smooth=True).track(), truth, te, tn)
-                causal = fusion.ekf(inp, q).track()
-                scores = [o.score(causal) for o in outages] or [(np.nan, np.nan)]
-                rows.append({"walk": it["config"].name, "group": name, "factor": float(k), "track RMSE": rmse,
-                             "raw GPS RMSE": raw, "track RMSE ratio": rmse / raw,
-                             "outage end error": float(np.median([a for a, _ in scores])),
-                             "outage drift": float(np.median([b for _, b in scores]))})
-                if float(k) == 1.0:
-                    default = rows[-1]
+        default = None
+        for name, k, q in settings:
+            if q is None:
+                rows.append({**default, "group": name})
+                continue
+            rmse = _track_rmse(fusion.ekf(inp, q, smooth=True).track(), truth, te, tn)
+            causal = fusion.ekf(inp, q).track()
+            scores = [o.score(causal) for o in outages] or [(np.nan, np.nan)]
+            rows.append({"walk": it["config"].name, "group": name, "factor": k, "track RMSE": rmse,
+                         "raw GPS RMSE": raw, "track RMSE ratio": rmse / raw,
+                         "outage end error": float(np.median([a for a, _ in scores])),
+                         "outage drift": float(np.median([b for _, b in scores]))})
+            default = rows[-1] if k == 1.0 else default
     return pd.DataFrame(rows)
 
 
@@ -998,25 +1009,18 @@ def outage_noise_sensitivity(src, factors, groups=None, duration_s: float = REAL
         Columns group, factor, outages (how many), outage end error (m: the median over the
         outages of the distance from the withheld fix at the outage's end).
     """
-    from dataclasses import replace
-
     from . import fusion
 
-    groups = NOISE_GROUPS if groups is None else groups
-    d = fusion.EKFNoise()
-    rows, default = [], None  # factor 1 is the same run in every group
-    for name, fields in groups.items():
-        for k in factors:
-            if float(k) == 1.0 and default is not None:
-                rows.append({**default, "group": name})
-                continue
-            q = replace(d, **{f: getattr(d, f) * float(k) for f in fields})
-            df = fusion.outage_evaluation(src, durations=(float(duration_s),), thesis_configs=(), noise=q)
-            err = df[df.method == "EKF"].error_m
-            rows.append({"group": name, "factor": float(k), "outages": int(len(err)),
-                         "outage end error": float(err.median()) if len(err) else float("nan")})
-            if float(k) == 1.0:
-                default = rows[-1]
+    rows, default = [], None
+    for name, k, q in _noise_settings(NOISE_GROUPS if groups is None else groups, factors):
+        if q is None:
+            rows.append({**default, "group": name})
+            continue
+        df = fusion.outage_evaluation(src, durations=(float(duration_s),), thesis_configs=(), noise=q)
+        err = df[df.method == "EKF"].error_m
+        rows.append({"group": name, "factor": k, "outages": int(len(err)),
+                     "outage end error": float(err.median()) if len(err) else float("nan")})
+        default = rows[-1] if k == 1.0 else default
     return pd.DataFrame(rows)
 
 

@@ -147,6 +147,45 @@ def _outages(gps_t, truth, te, tn, cum) -> list[_Outage]:
     return out
 
 
+@dataclass
+class _TruthOnPlane:
+    """A synthetic walk's truth on the fusion's local plane, with what the scores need.
+
+    Attributes
+    ----------
+    te, tn : ndarray, shape (n,)
+        The truth's east and north (m) at ``truth.t``.
+    cum : ndarray, shape (n,)
+        Distance walked (m) at ``truth.t``.
+    raw_gps_rmse_m : float
+        RMS distance (m) of the walk's fixes from the truth.
+    outages : list of _Outage
+    """
+
+    te: np.ndarray
+    tn: np.ndarray
+    cum: np.ndarray
+    raw_gps_rmse_m: float
+    outages: list
+
+
+def _truth_on_plane(w, src, truth) -> _TruthOnPlane:
+    """The truth of walk ``w`` on the plane of its sources ``src`` (:func:`walktraj.fusion.prepare`)."""
+    te, tn = src.plane.to_enu(truth.lat, truth.lon)
+    cum = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(te), np.diff(tn)))])
+    return _TruthOnPlane(te, tn, cum, _raw_gps_rmse(w, src.plane, truth, te, tn), _outages(w.gps.t, truth, te, tn, cum))
+
+
+def _ekf_scores(inp, noise, truth, frame: _TruthOnPlane):
+    """Our EKF on ``inp`` with ``noise``: its smoothed track, and the forward pass's
+    (end error, drift) at each of ``frame``'s outages (:meth:`_Outage.score`)."""
+    from . import fusion
+
+    smoothed = fusion.ekf(inp, noise, smooth=True).track()
+    causal = fusion.ekf(inp, noise, smooth=False).track()
+    return smoothed, [o.score(causal) for o in frame.outages]
+
+
 #: The outage scores of a run that fits nothing on the fixes from the outage's start on
 #: (:func:`_fitted_before`): end error and drift, as ``"outage end error"`` and ``"outage drift"``.
 OUTAGE_FITTED_BEFORE = ("outage end error, fits before it", "outage drift, fits before it")
@@ -215,8 +254,8 @@ def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=No
     # Tracks, on the fusion's own local plane; the truth goes onto the same plane.
     src = fusion.prepare(w, gc, cc)
     plane = src.plane
-    te, tn = plane.to_enu(truth.lat, truth.lon)
-    cum = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(te), np.diff(tn)))])
+    frame = _truth_on_plane(w, src, truth)
+    te, tn, cum = frame.te, frame.tn, frame.cum
     tracks = {"thesis": fusion.run_track(w, "thesis", sources=src).track,
               "ours": fusion.run_track(w, "ekf", sources=src).track}
     # At the end of an outage only what was known then counts: the EKF's forward (causal) pass.
@@ -246,7 +285,7 @@ def evaluate_synthetic(log, truth, gyro_calibration=None, compass_calibration=No
 
     # The end of each GPS outage of the walk: the error at the first fix after it.
     walked_in = {}
-    for o in _outages(w.gps.t, truth, te, tn, cum):
+    for o in frame.outages:
         walked_in[(o.start_s, o.end_s)] = o.walked_m
         for method, tr in causal.items():
             end, drift = o.score(tr)
@@ -398,15 +437,13 @@ def oracle_runs(log, truth, gyro_calibration=None, compass_calibration=None, nam
     w = load(log)
     src = fusion.prepare(w, load(gyro_calibration) if gyro_calibration is not None else None,
                          load(compass_calibration) if compass_calibration is not None else None)
-    te, tn = src.plane.to_enu(truth.lat, truth.lon)
-    cum = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(te), np.diff(tn)))])
-    gps_rmse = _raw_gps_rmse(w, src.plane, truth, te, tn)
+    frame = _truth_on_plane(w, src, truth)
+    te, tn, gps_rmse = frame.te, frame.tn, frame.raw_gps_rmse_m
     # each detected step's nearest true step
     ts, tt = src.steps.times_s, truth.step_times
     j = np.clip(np.searchsorted(tt, ts), 1, len(tt) - 1)
     j = np.where(np.abs(tt[j - 1] - ts) < np.abs(tt[j] - ts), j - 1, j)
     true_lengths = replace(src, step_lengths_m=truth.step_lengths_m[j])
-    outages = _outages(w.gps.t, truth, te, tn, cum)
     rows = []
     default = fusion.EKFNoise()
     trusted = replace(default, **{f: getattr(default, f) / TRUSTED_DR_FACTOR for f in DR_NOISE_FIELDS})
@@ -437,14 +474,13 @@ def oracle_runs(log, truth, gyro_calibration=None, compass_calibration=None, nam
             sd[fix] = config.gps_sigma_m * gps_error_scale(inp.t[fix], truth.gps_outages, config.gps_reacquire_factor)
             inp = replace(inp, gps_sd=sd, gps_white_sd=1e-3)  # (a white part of zero: 1 mm)
             noise = replace(trusted, gps_tau_s=config.gps_tau_s, gps_floor_m=1e-3)
-        tr = fusion.ekf(inp, noise, smooth=True).track()
+        tr, scores = _ekf_scores(inp, noise, truth, frame)
         for metric, v in zip(("track RMSE ratio",) + TRACK_PARTS,
                              (_track_rmse(tr, truth, te, tn),) + track_error_parts(tr, truth, te, tn)):
             rows.append({"walk": name, "variant": variant, "metric": metric, "value": v / gps_rmse,
                          "unit": "x raw GPS"})
-        causal = fusion.ekf(inp, noise, smooth=False).track()
-        for o in outages:
-            for metric, v in zip(("outage end error", "outage drift"), o.score(causal)):
+        for score in scores:
+            for metric, v in zip(("outage end error", "outage drift"), score):
                 rows.append({"walk": name, "variant": variant, "metric": metric, "value": v,
                              "unit": "% of distance in outage"})
     return rows
@@ -897,8 +933,8 @@ def tau_sensitivity(suite, taus_s) -> pd.DataFrame:
     for it in suite:
         w, truth = load(it["log"]), it["truth"]
         src = fusion.prepare(w, load(it["gyro_calibration"]), load(it["compass_calibration"]))
-        te, tn = src.plane.to_enu(truth.lat, truth.lon)
-        raw = _raw_gps_rmse(w, src.plane, truth, te, tn)
+        frame = _truth_on_plane(w, src, truth)
+        te, tn, raw = frame.te, frame.tn, frame.raw_gps_rmse_m
         inp = fusion.ekf_inputs(src)
         for tau in taus_s:
             tr = fusion.ekf(inp, replace(fusion.EKFNoise(), gps_tau_s=float(tau)), smooth=True).track()
@@ -967,19 +1003,17 @@ def noise_sensitivity(suite, factors, groups=None) -> pd.DataFrame:
     for it in suite:
         w, truth = load(it["log"]), it["truth"]
         src = fusion.prepare(w, load(it["gyro_calibration"]), load(it["compass_calibration"]))
-        te, tn = src.plane.to_enu(truth.lat, truth.lon)
-        cum = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(te), np.diff(tn)))])
-        raw = _raw_gps_rmse(w, src.plane, truth, te, tn)
-        outages = _outages(w.gps.t, truth, te, tn, cum)
+        frame = _truth_on_plane(w, src, truth)
+        raw = frame.raw_gps_rmse_m
         inp = fusion.ekf_inputs(src)
         default = None
         for name, k, q in settings:
             if q is None:
                 rows.append({**default, "group": name})
                 continue
-            rmse = _track_rmse(fusion.ekf(inp, q, smooth=True).track(), truth, te, tn)
-            causal = fusion.ekf(inp, q).track()
-            scores = [o.score(causal) for o in outages] or [(np.nan, np.nan)]
+            tr, scores = _ekf_scores(inp, q, truth, frame)
+            rmse = _track_rmse(tr, truth, frame.te, frame.tn)
+            scores = scores or [(np.nan, np.nan)]
             rows.append({"walk": it["config"].name, "group": name, "factor": k, "track RMSE": rmse,
                          "raw GPS RMSE": raw, "track RMSE ratio": rmse / raw,
                          "outage end error": float(np.median([a for a, _ in scores])),
